@@ -1,0 +1,313 @@
+"""Dual Integral Learner for CPG frequency adaptation (paper eq. 3).
+
+Per control tick and simulation::
+
+    d(n)   = LP_s(f(n - delay_steps)) - LP_s(s(n))          (n, J)   rad
+    r(n)   = reduce_j |d_j(n)|                              (n,)     raw_error
+    E(n)   = LP_e(r(n))                                     (n,)     filtered_error
+    e(n)   = E(n) - beta
+    I(n)   = I(n-1) + e(n)                                  integral of e
+    x_f(n) = A_f x_f(n-1) + B_f e(n) + C_f I(n)
+    x_s(n) = A_s x_s(n-1) + B_s e(n) + C_s I(n)
+    phi(n) = clip(phi_0 - (x_f(n) + x_s(n)), phi_min, phi_max)
+
+``f`` is the forward model (the CPG-RBF output, i.e. the joint targets that were sent),
+``s`` the measured joint positions, ``LP_s`` a low-pass filter with ``a = signal_filter``
+and ``LP_e`` one with ``a = error_filter`` (``y += (1 - a)(x - y)``).
+
+Sign. The paper writes ``e = (f - s) + beta`` and calls the bias a positive error that
+raises the frequency; the behaviour it describes is: the frequency rises while the
+tracking error is below ``beta`` and falls while it is above. With ``phi = phi_0 - x``
+that needs ``e = error - beta`` (x falls, phi rises, when the error is small). The
+equilibrium is the frequency at which the filtered error equals ``beta``.
+
+Filtering the difference. ``LP_s`` is linear and both filters start at 0, so
+``LP_s(f) - LP_s(s) = LP_s(f - s)``: one filter on the difference is used (it is
+identical and cheaper).
+
+Anti-windup. When ``phi`` is clipped at ``phi_max`` the integral does not take negative
+``e`` (which would push phi further up); at ``phi_min`` it does not take positive ``e``.
+The learner states ``x_f``, ``x_s`` stay bounded anyway (retention < 1), so phi leaves
+the bound as soon as the error changes sign.
+
+NaN. A joint whose forward-model or measured value is not finite this tick is counted
+with an absolute error of ``nan_error_rad`` (default 1 rad: large, so the frequency falls)
+and its signal filter holds its last value; no NaN reaches the learner or phi.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from locoadapt.control.cpg import DEFAULT_CONTROL_RATE_HZ, phi_to_hz
+from locoadapt.errors import UserError
+
+
+@dataclass(frozen=True)
+class DILConfig:
+    """Parameters of the Dual Integral Learner (eq. 3).
+
+    The learner gains are the paper's (``a_*`` retention, ``b_*`` learning rate,
+    ``c_*`` integral rate; constraints ``a_f < a_s``, ``b_f > b_s``, ``c_f > c_s``).
+
+    - ``beta``: error bias (rad). With ``error_reduction="mean"`` it is the mean absolute
+      per-joint tracking error (rad) at which the frequency settles; with ``"sum"`` it is
+      the sum over all joints (rad), i.e. ``J`` times stricter per joint.
+    - ``delay_steps``: forward-model system delay Delta_S (control ticks; 5 = 83 ms at
+      60 Hz, as in the authors' earlier code).
+    - ``signal_filter``: low-pass retention on the forward model and measured positions
+      (authors: 0.9).
+    - ``error_filter``: low-pass retention on the reduced error. 0.99 (time constant
+      ~100 ticks = 1.7 s at 60 Hz) smooths the within-stride ripple of the error and
+      settles in a few seconds; the authors' earlier code used 0.996 (~4 s), which is
+      slower and, with the integral action, oscillates more around the set point.
+    - ``phi_min``: lower bound on phi (rad/tick), 0.03 ~ 0.29 Hz at 60 Hz (authors).
+    - ``phi_max``: upper bound on phi (rad/tick), 0.5 pi = 15 Hz at 60 Hz: far above any
+      gait, it only keeps the SO(2) oscillator in its quasi-periodic range (0, pi).
+    - ``start_delay_steps``: ticks after a (re)start during which phi stays phi_0 and the
+      learner does not update (the filters and the delay line do).
+    - ``error_reduction``: ``"mean"`` or ``"sum"`` over joints (see ``beta``).
+    - ``nan_error_rad``: absolute error counted for a non-finite joint value (rad).
+    - ``control_rate_hz``: tick rate (Hz), for :attr:`DualIntegralLearner.frequency_hz`.
+    """
+
+    a_f: float = 0.35
+    a_s: float = 0.7
+    b_f: float = 0.2
+    b_s: float = 0.02
+    c_f: float = 0.001
+    c_s: float = 0.0001
+    beta: float = 0.02
+    delay_steps: int = 5
+    signal_filter: float = 0.9
+    error_filter: float = 0.99
+    phi_min: float = 0.03
+    phi_max: float = 0.5 * math.pi
+    start_delay_steps: int = 10
+    error_reduction: Literal["mean", "sum"] = "mean"
+    nan_error_rad: float = 1.0
+    control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
+
+    def __post_init__(self) -> None:
+        def bad(field: str, expected: str) -> UserError:
+            return UserError(f"DILConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
+
+        for name in ("a_f", "a_s"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise bad(name, "a retention in [0, 1)")
+        if not self.a_f < self.a_s:
+            raise bad("a_f", f"a_f < a_s (= {self.a_s}): the fast learner forgets faster")
+        if not self.b_f > self.b_s:
+            raise bad("b_f", f"b_f > b_s (= {self.b_s}): the fast learner learns faster")
+        if not self.c_f > self.c_s:
+            raise bad("c_f", f"c_f > c_s (= {self.c_s})")
+        for name in ("b_s", "c_s"):
+            if not getattr(self, name) >= 0.0:
+                raise bad(name, "a non-negative rate")
+        if not (math.isfinite(self.beta) and self.beta >= 0.0):
+            raise bad("beta", "a non-negative error bias in rad")
+        if not (isinstance(self.delay_steps, int | np.integer) and self.delay_steps >= 0):
+            raise bad("delay_steps", "a non-negative integer number of control ticks")
+        if not (isinstance(self.start_delay_steps, int | np.integer) and self.start_delay_steps >= 0):
+            raise bad("start_delay_steps", "a non-negative integer number of control ticks")
+        for name in ("signal_filter", "error_filter"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise bad(name, "a low-pass retention in [0, 1)")
+        if not 0.0 < self.phi_min:
+            raise bad("phi_min", "phi_min > 0 rad/tick")
+        if not self.phi_min < self.phi_max < math.pi:
+            raise bad("phi_max", f"phi_min (= {self.phi_min}) < phi_max < pi rad/tick")
+        if self.error_reduction not in ("mean", "sum"):
+            raise bad("error_reduction", "'mean' or 'sum'")
+        if not (math.isfinite(self.nan_error_rad) and self.nan_error_rad >= 0.0):
+            raise bad("nan_error_rad", "a non-negative error in rad")
+        if not self.control_rate_hz > 0:
+            raise bad("control_rate_hz", "a positive rate in Hz")
+
+
+class DualIntegralLearner:
+    """Batch of ``n_sims`` Dual Integral Learners adapting the CPG ``phi`` (eq. 3).
+
+    Parameters
+    ----------
+    n_sims:
+        Batch size.
+    phi0:
+        Initial / reference frequency parameter phi_0 in rad/tick, float or ``(n_sims,)``.
+    config:
+        :class:`DILConfig`.
+
+    Attributes (all ``(n_sims,)``): ``phi`` (rad/tick), ``raw_error`` (this tick's
+    reduced error before the error filter, rad), ``filtered_error`` (rad), ``x_f``,
+    ``x_s`` (learner states, rad/tick), ``integral`` (sum of e, rad * ticks), ``phi0``.
+    """
+
+    def __init__(self, n_sims: int, phi0: float | np.ndarray, config: DILConfig = DILConfig()) -> None:
+        if not isinstance(config, DILConfig):
+            raise UserError(f"config: expected a DILConfig, got {type(config).__name__}")
+        if int(n_sims) < 1:
+            raise UserError(f"n_sims: expected a positive integer, got {n_sims}")
+        n = self.n_sims = int(n_sims)
+        self.config = config
+        phi0 = np.array(np.broadcast_to(np.asarray(phi0, dtype=float), (n,)))
+        if not np.all((phi0 >= config.phi_min) & (phi0 <= config.phi_max)):
+            raise UserError(
+                f"phi0: expected values in [phi_min, phi_max] = [{config.phi_min}, {config.phi_max}] rad/tick, got {phi0}"
+            )
+        self.phi0 = phi0
+        self.phi = phi0.copy()
+        self.raw_error = np.zeros(n)
+        self.filtered_error = np.zeros(n)
+        self.integral = np.zeros(n)
+        # learner states side by side: row 0 = x_f, row 1 = x_s
+        self._x = np.zeros((2, n))
+        self._a = np.array([[config.a_f], [config.a_s]])
+        self._b = np.array([[config.b_f], [config.b_s]])
+        self._c = np.array([[config.c_f], [config.c_s]])
+        self._k_signal = 1.0 - config.signal_filter
+        self._k_error = 1.0 - config.error_filter
+        self._age = np.zeros(n, dtype=np.int64)  # ticks since (re)start
+        self._all_started = config.start_delay_steps == 0
+        self._sat_hi = np.zeros(n, dtype=bool)
+        self._sat_lo = np.zeros(n, dtype=bool)
+        self._any_sat = False
+        self._n_joints: int | None = None
+        self._fresh = np.ones(n, dtype=bool)  # delay line to fill with the next prediction
+        self._any_fresh = True
+
+    def _allocate(self, n_joints: int) -> None:
+        d = self.config.delay_steps
+        self._n_joints = n_joints
+        self._delay = np.zeros((d + 1, self.n_sims, n_joints))
+        self._head = 0
+        self._diff = np.zeros((self.n_sims, n_joints))  # LP_s(f delayed - s)
+        self._tmp = np.empty((self.n_sims, n_joints))
+        self._reduce_scale = 1.0 / n_joints if self.config.error_reduction == "mean" else 1.0
+
+    @property
+    def x_f(self) -> np.ndarray:
+        """Fast learner state ``(n_sims,)`` (a copy)."""
+        return self._x[0].copy()
+
+    @property
+    def x_s(self) -> np.ndarray:
+        """Slow learner state ``(n_sims,)`` (a copy)."""
+        return self._x[1].copy()
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        """``(n_sims,)`` CPG frequency in Hz from ``phi`` (linear map, see
+        :func:`~locoadapt.control.cpg.phi_to_hz`)."""
+        return phi_to_hz(self.phi, self.config.control_rate_hz)
+
+    def step(self, predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        """One tick: forward model ``predicted`` (the joint targets sent this tick, rad)
+        and ``measured`` joint positions (rad), both ``(n_sims, J)``; returns the new
+        ``phi`` ``(n_sims,)`` rad/tick (the :attr:`phi` array itself, updated in place)."""
+        predicted = np.asarray(predicted, dtype=float)
+        measured = np.asarray(measured, dtype=float)
+        if predicted.ndim != 2 or predicted.shape[0] != self.n_sims or predicted.shape != measured.shape:
+            raise UserError(
+                f"predicted, measured: expected two ({self.n_sims}, J) arrays, got {predicted.shape} and {measured.shape}"
+            )
+        if self._n_joints != predicted.shape[1]:
+            if self._n_joints is not None:
+                raise UserError(f"predicted: expected {self._n_joints} joints, got {predicted.shape[1]}")
+            self._allocate(predicted.shape[1])
+        cfg = self.config
+
+        # forward model through the system delay (ring buffer of delay_steps + 1 slots)
+        buf = self._delay
+        if self._any_fresh:  # a (re)started sim: its past predictions are this one
+            buf[:, self._fresh] = predicted[self._fresh]
+            self._fresh[:] = False
+            self._any_fresh = False
+        buf[self._head] = predicted
+        self._head = (self._head + 1) % buf.shape[0]
+        delayed = buf[self._head]
+
+        tmp, diff = self._tmp, self._diff
+        np.subtract(delayed, measured, out=tmp)
+        if math.isfinite(tmp.sum()):
+            tmp -= diff
+            tmp *= self._k_signal
+            diff += tmp
+            np.abs(diff, out=tmp)
+        else:
+            valid = np.isfinite(tmp)
+            np.copyto(tmp, diff, where=~valid)  # hold the filter on bad joints
+            tmp -= diff
+            tmp *= self._k_signal
+            diff += tmp
+            np.abs(diff, out=tmp)
+            tmp[~valid] = cfg.nan_error_rad
+        raw = self.raw_error
+        np.sum(tmp, axis=1, out=raw)
+        raw *= self._reduce_scale
+
+        fe = self.filtered_error
+        fe += self._k_error * (raw - fe)
+        e = fe - cfg.beta
+
+        if not self._all_started:
+            self._age += 1
+            active = self._age > cfg.start_delay_steps
+            if active.all():
+                self._all_started = True
+            else:
+                e = np.where(active, e, 0.0)
+                self._update_learner(e, active)
+                return self.phi
+        self._update_learner(e, None)
+        return self.phi
+
+    def _update_learner(self, e: np.ndarray, active: np.ndarray | None) -> None:
+        cfg = self.config
+        e_int = e
+        if self._any_sat:
+            # anti-windup: no integration that pushes phi further past a bound
+            push_out = (self._sat_hi & (e < 0.0)) | (self._sat_lo & (e > 0.0))
+            e_int = np.where(push_out, 0.0, e)
+        self.integral += e_int
+        x = self._x
+        x_old = x.copy() if active is not None else None
+        x *= self._a
+        x += self._b * e
+        x += self._c * self.integral
+        if active is not None:
+            np.copyto(x, x_old, where=~active)
+        phi_raw = self.phi0 - (x[0] + x[1])
+        np.clip(phi_raw, cfg.phi_min, cfg.phi_max, out=self.phi)
+        if active is not None:
+            self.phi[~active] = self.phi0[~active]
+        np.greater(phi_raw, cfg.phi_max, out=self._sat_hi)
+        np.less(phi_raw, cfg.phi_min, out=self._sat_lo)
+        self._any_sat = bool(self._sat_hi.any() or self._sat_lo.any())
+
+    def reset(self, ids=None, phi0: float | np.ndarray | None = None) -> None:
+        """Restart sims ``ids`` (all if ``None``): phi back to phi_0 (optionally a new
+        ``phi0``), learner states, integral, filter cleared, the delay line refilled from the next prediction, start delay
+        restarted."""
+        sel = slice(None) if ids is None else np.asarray(ids)
+        if phi0 is not None:
+            new = np.broadcast_to(np.asarray(phi0, dtype=float), self.phi0[sel].shape)
+            if not np.all((new >= self.config.phi_min) & (new <= self.config.phi_max)):
+                raise UserError(f"phi0: expected values in [phi_min, phi_max] rad/tick, got {phi0}")
+            self.phi0[sel] = new
+        self.phi[sel] = self.phi0[sel]
+        for arr in (self.raw_error, self.filtered_error, self.integral):
+            arr[sel] = 0.0
+        self._x[:, sel] = 0.0
+        self._age[sel] = 0
+        self._sat_hi[sel] = False
+        self._sat_lo[sel] = False
+        self._any_sat = bool(self._sat_hi.any() or self._sat_lo.any())
+        self._all_started = self.config.start_delay_steps == 0
+        self._fresh[sel] = True
+        self._any_fresh = True
+        if self._n_joints is not None:
+            self._diff[sel] = 0.0

@@ -1,0 +1,233 @@
+"""CPG-RBF network with shunting sub-behaviour modules (paper eqs. 4-6).
+
+Indirect ("centralized") encoding: one ``(H, J)`` weight set, ``J`` = joint types per leg
+(TC, CF, FT on MORF), is shared by all legs. Legs with phase ``+1`` read the RBF
+activations of the CPG output ``o``, legs with phase ``-1`` those of ``-o``: for the
+point-symmetric SO(2) cycle ``-o`` is the state exactly half a period later, so the two
+tripods play the same pattern in anti-phase with no delay line, and the relation holds
+instantly through frequency changes.
+
+Eq. 6 with sub-behaviour modules ``n = 1..N`` (shunting inhibition: RBF output times the
+sensory signal of the leg)::
+
+    M[leg, j] = sum_h oP[leg, h] * (W_b0[h, j] + sum_n S[n, leg] * W_bn[h, j])
+
+Weights may also carry a leading batch axis ``(n_sims, H, J)`` (one weight set per
+simulation, e.g. the perturbed policies of a PI^BB iteration); calls must then pass
+exactly ``n_sims`` CPG outputs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from locoadapt.control.rbf import DEFAULT_N_KERNELS, RBFLayer
+from locoadapt.errors import UserError
+from locoadapt.robots.morf.constants import N_JOINT_TYPES, TRIPOD_PHASE
+
+
+def weights_to_vector(weights: np.ndarray) -> np.ndarray:
+    """Flatten ``(H, J)`` weights to a ``(H*J,)`` parameter vector (kernel-major:
+    ``vec[h * J + j] = weights[h, j]``). Returns a copy."""
+    weights = np.asarray(weights, dtype=float)
+    if weights.ndim != 2:
+        raise UserError(f"weights: expected an (H, J) array, got shape {weights.shape}")
+    return weights.reshape(-1).copy()
+
+
+def vector_to_weights(
+    vec: np.ndarray, n_kernels: int = DEFAULT_N_KERNELS, n_joint_types: int = N_JOINT_TYPES
+) -> np.ndarray:
+    """Inverse of :func:`weights_to_vector`: ``(H*J,)`` -> ``(H, J)`` (a copy).
+
+    Raises :class:`UserError` if ``vec`` does not hold ``n_kernels * n_joint_types``
+    values."""
+    vec = np.asarray(vec, dtype=float)
+    expected = int(n_kernels) * int(n_joint_types)
+    if vec.ndim != 1 or vec.size != expected:
+        raise UserError(
+            f"weights vector: expected {expected} values ({n_kernels} kernels x "
+            f"{n_joint_types} joint types), got shape {vec.shape}"
+        )
+    return vec.reshape(int(n_kernels), int(n_joint_types)).copy()
+
+
+class CPGRBFNetwork:
+    """CPG-RBF network, indirect encoding, with shunting modules (eqs. 4-6).
+
+    Parameters
+    ----------
+    rbf:
+        The RBF layer (``H`` kernels on the CPG output).
+    base_weights:
+        ``(H, J)`` open-loop weights ``W_b0`` in rad (or ``(n_sims, H, J)``, one set per
+        simulation). Copied.
+    leg_phase:
+        ``(L,)`` of ``+1`` / ``-1``: which CPG state a leg reads (``o`` or ``-o``).
+        Default :data:`locoadapt.robots.morf.constants.TRIPOD_PHASE`.
+    module_weights:
+        Sequence of ``N`` module weight arrays ``W_bn`` shaped like ``base_weights``
+        (batched or not, independently). Copied.
+
+    Calling the network returns joint offsets in rad, ``(n_sims, L, J)``, leg-major;
+    ``out.reshape(n_sims, L * J)`` matches the 18-joint ordering of
+    :mod:`locoadapt.robots.morf.constants`. The task adds the standing pose.
+    """
+
+    def __init__(
+        self,
+        rbf: RBFLayer,
+        base_weights: np.ndarray,
+        leg_phase: np.ndarray | Sequence[float] | None = None,
+        module_weights: Sequence[np.ndarray] = (),
+    ) -> None:
+        if not isinstance(rbf, RBFLayer):
+            raise UserError(f"rbf: expected an RBFLayer, got {type(rbf).__name__}")
+        self._rbf = rbf
+        h = rbf.n_kernels
+        base = self._check_weights(base_weights, "base_weights", h, None)
+        n_jt = base.shape[-1]
+        modules = tuple(
+            self._check_weights(w, f"module_weights[{i}]", h, n_jt)
+            for i, w in enumerate(module_weights)
+        )
+        phase = np.array(TRIPOD_PHASE if leg_phase is None else leg_phase, dtype=float)
+        if phase.ndim != 1 or phase.size < 1 or not np.all(np.abs(phase) == 1.0):
+            raise UserError(f"leg_phase: expected a (L,) array of +1/-1, got {phase}")
+        phase.setflags(write=False)
+        self._leg_phase = phase
+        self._leg_src = (phase < 0).astype(np.intp)  # 0 -> activations of o, 1 -> of -o
+        self._base = base
+        self._modules = modules
+        self._n_jt = n_jt
+
+        # exponent of eq. 4 for s*o (s = +1, -1), expanded:
+        #   -|s o - mu|^2 / sigma2 = (2 s o.mu - |mu|^2 - |o|^2) / sigma2
+        mu, s2 = rbf.means, rbf.sigma2
+        self._lin = np.concatenate([2.0 * mu.T / s2, -2.0 * mu.T / s2], axis=1)  # (2, 2H)
+        self._bias = np.tile(-np.einsum("hi,hi->h", mu, mu) / s2, 2)  # (2H,)
+        self._inv_s2 = 1.0 / s2
+
+        # all weights side by side: (..., H, (1+N)*J)
+        blocks = [base, *modules]
+        batch = [b.shape[0] for b in blocks if b.ndim == 3]
+        if batch and any(b != batch[0] for b in batch):
+            raise UserError(f"module_weights: batch sizes {batch} of the weights differ")
+        self._weight_batch = batch[0] if batch else None
+        if self._weight_batch is not None:
+            blocks = [np.broadcast_to(b, (self._weight_batch, h, n_jt)) for b in blocks]
+        self._w_all = np.ascontiguousarray(np.concatenate(blocks, axis=-1))
+        self._coef: np.ndarray | None = None  # (n, L, 1, 1+N) buffer, [..., 0] = 1
+
+    @staticmethod
+    def _check_weights(w, name: str, h: int, n_jt: int | None) -> np.ndarray:
+        w = np.array(w, dtype=float)
+        if w.ndim not in (2, 3) or w.shape[-2] != h or (n_jt is not None and w.shape[-1] != n_jt):
+            want = f"({h}, {'J' if n_jt is None else n_jt})"
+            raise UserError(f"{name}: expected an {want} array (or with a leading n_sims axis), got shape {w.shape}")
+        if not np.all(np.isfinite(w)):
+            raise UserError(f"{name}: expected finite weights, got NaN or inf")
+        w.setflags(write=False)
+        return w
+
+    # --- properties ---------------------------------------------------------------
+    @property
+    def rbf(self) -> RBFLayer:
+        """The RBF layer."""
+        return self._rbf
+
+    @property
+    def n_modules(self) -> int:
+        """Number of sub-behaviour modules N."""
+        return len(self._modules)
+
+    @property
+    def n_legs(self) -> int:
+        """Number of legs L (length of ``leg_phase``)."""
+        return self._leg_phase.size
+
+    @property
+    def n_joint_types(self) -> int:
+        """Joints per leg J."""
+        return self._n_jt
+
+    @property
+    def n_kernels(self) -> int:
+        """RBF kernels H."""
+        return self._rbf.n_kernels
+
+    @property
+    def leg_phase(self) -> np.ndarray:
+        """``(L,)`` leg phases (+1 / -1), a copy."""
+        return self._leg_phase.copy()
+
+    @property
+    def base_weights(self) -> np.ndarray:
+        """``W_b0`` (a copy), ``(H, J)`` or ``(n_sims, H, J)``."""
+        return self._base.copy()
+
+    @property
+    def module_weights(self) -> tuple[np.ndarray, ...]:
+        """``(W_b1, ..., W_bN)`` (copies)."""
+        return tuple(w.copy() for w in self._modules)
+
+    def with_module_weights(self, module_weights: Sequence[np.ndarray]) -> CPGRBFNetwork:
+        """A new network with the same RBF layer, base weights and leg phases and the
+        given module weights."""
+        return CPGRBFNetwork(self._rbf, self._base, self._leg_phase, module_weights)
+
+    def with_base_weights(self, base_weights: np.ndarray) -> CPGRBFNetwork:
+        """A new network with other base weights (modules and leg phases kept)."""
+        return CPGRBFNetwork(self._rbf, base_weights, self._leg_phase, self._modules)
+
+    # --- evaluation ---------------------------------------------------------------
+    def _signed_activations(self, cpg_output: np.ndarray) -> np.ndarray:
+        """``(n, 2, H)``: activations of ``o`` (index 0) and ``-o`` (index 1)."""
+        o = np.asarray(cpg_output, dtype=float)
+        if o.ndim != 2 or o.shape[1] != 2:
+            raise UserError(f"cpg_output: expected an (n_sims, 2) array, got shape {o.shape}")
+        e = o @ self._lin
+        e += self._bias
+        r = np.einsum("ni,ni->n", o, o)
+        r *= self._inv_s2
+        e -= r[:, None]
+        np.exp(e, out=e)
+        return e.reshape(o.shape[0], 2, self._rbf.n_kernels)
+
+    def activations(self, cpg_output: np.ndarray) -> np.ndarray:
+        """RBF activations per leg (eq. 4), ``(n_sims, 2)`` -> ``(n_sims, L, H)``."""
+        return self._signed_activations(cpg_output)[:, self._leg_src]
+
+    def __call__(self, cpg_output: np.ndarray, signals: np.ndarray | None = None) -> np.ndarray:
+        """Motor outputs (eq. 6), rad offsets, ``(n_sims, L, J)`` (a new array).
+
+        ``cpg_output``: ``(n_sims, 2)``. ``signals``: ``(n_sims, n_modules, L)`` sensory
+        signals ``S_n`` per module and leg, or ``None`` (all zero: base pattern only).
+        """
+        a = self._signed_activations(cpg_output)
+        n = a.shape[0]
+        if self._weight_batch is not None and n != self._weight_batch:
+            raise UserError(f"cpg_output: the weights are batched for {self._weight_batch} sims, got {n}")
+        y = np.matmul(a, self._w_all)  # (n, 2, (1+N)*J)
+        n_mod, n_legs, n_jt = len(self._modules), self._leg_phase.size, self._n_jt
+        if signals is None or n_mod == 0:
+            if signals is not None and np.shape(signals) != (n, 0, n_legs):
+                raise UserError(f"signals: expected shape ({n}, 0, {n_legs}), got {np.shape(signals)}")
+            return y[:, :, :n_jt][:, self._leg_src]
+        signals = np.asarray(signals, dtype=float)
+        if signals.shape != (n, n_mod, n_legs):
+            raise UserError(f"signals: expected shape ({n}, {n_mod}, {n_legs}), got {signals.shape}")
+        coef = self._coef
+        if coef is None or coef.shape[0] != n:
+            coef = self._coef = np.ones((n, n_legs, 1, 1 + n_mod))
+        coef[:, :, 0, 1:] = signals.transpose(0, 2, 1)
+        yl = y.reshape(n, 2, 1 + n_mod, n_jt)[:, self._leg_src]  # (n, L, 1+N, J)
+        return np.matmul(coef, yl)[:, :, 0, :]
+
+    def __repr__(self) -> str:
+        return (
+            f"CPGRBFNetwork(n_kernels={self.n_kernels}, n_legs={self.n_legs}, "
+            f"n_joint_types={self.n_joint_types}, n_modules={self.n_modules})"
+        )

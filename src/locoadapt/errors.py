@@ -1,0 +1,6 @@
+"""User-facing errors: one clear line, exit status 2, no traceback."""
+
+
+class UserError(Exception):
+    """Bad input from the user (a file, a field, an option); the CLI prints it on one line
+    and exits with status 2."""

@@ -1,0 +1,1 @@
+"""Robot models: each robot is a package holding its MJCF and a ``constants`` module."""

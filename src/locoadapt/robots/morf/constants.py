@@ -1,0 +1,130 @@
+"""MORF names, dimensions and servo specifications (FACTS.md sections 1-2).
+
+Legs and joints are data: every per-leg or per-joint quantity in locoadapt is derived
+from :data:`LEGS` and :data:`JOINTS`, never written out 18 times.
+
+Joint ordering
+--------------
+The 18 joint vector is leg-major: ``index = leg * 3 + joint`` with legs in the order of
+:data:`LEGS` (the authors' numbering: 0/1/2 = left front/middle/hind, 3/4/5 = right
+front/middle/hind) and joints in the order of :data:`JOINTS` (TC, CF, FT).
+
+Sign conventions (the same on every leg; the MJCF axes are mirrored so that no
+left/right mirroring is needed in the controller)
+------------------------------------------------------------------------------------
+- TC (thoraco-coxal, vertical axis): **positive swings the foot forward** (+x).
+- CF (coxa-femur): **positive lifts the foot** (the femur rotates upward).
+- FT (femur-tibia): **positive rotates the tibia upward relative to the femur**;
+  0 is the stretched leg (tibia in line with the femur), negative folds the tibia down.
+  The standing pose therefore has a positive CF and a strongly negative FT.
+
+``tests/robots/test_morf_model.py`` checks these conventions on the compiled model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# --- names -----------------------------------------------------------------------
+LEGS: tuple[str, ...] = ("lf", "lm", "lh", "rf", "rm", "rh")
+"""Leg names: left/right x front/middle/hind, in the authors' order 0..5."""
+
+JOINTS: tuple[str, ...] = ("tc", "cf", "ft")
+"""Joint types per leg, from the body out."""
+
+N_LEGS = len(LEGS)
+N_JOINT_TYPES = len(JOINTS)
+N_JOINTS = N_LEGS * N_JOINT_TYPES
+
+JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINTS)
+"""The 18 joint (and actuator) names, leg-major."""
+
+LEG_SIDE = np.array([1.0 if leg[0] == "l" else -1.0 for leg in LEGS])
+"""+1 for left legs, -1 for right legs, shape (6,)."""
+
+LEG_IS_FRONT = np.array([leg[1] == "f" for leg in LEGS])
+"""True for the two front legs (the step-climbing module's legs), shape (6,)."""
+
+TRIPOD_PHASE = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+"""Tripod gait: +1 legs (lf, lh, rm) play the CPG state o, -1 legs (lm, rf, rh) play -o,
+which for the point-symmetric SO(2) cycle is the same pattern half a period later."""
+
+FOOT_SITES: tuple[str, ...] = tuple(f"{leg}_foot" for leg in LEGS)
+
+# --- dimensions (FACTS.md section 1) ------------------------------------------------
+body_length_m = 0.40
+body_width_m = 0.124
+body_height_m = 0.13
+body_box_half_height_m = 0.04
+"""Half height of the collision box of the body (the 0.13 m includes parts above it)."""
+standing_height_m = 0.112
+"""Initial height of the body centre (feet just touching at the standing pose)."""
+range_sensor_z_m = -0.02
+"""Height of the front optic distance sensor relative to the body centre."""
+range_sensor_tan_down = 0.364
+"""tan of the downward tilt of the distance sensor ray (20 degrees)."""
+foot_friction = 1.0
+"""Rubber-like foot tips on a hard floor."""
+tc_mount_x_m = {"f": 0.157, "m": 0.013, "h": -0.131}
+tc_mount_y_m = 0.063
+coxa_length_m = 0.043
+femur_length_m = 0.070
+tibia_length_m = 0.128
+foot_radius_m = 0.009
+leg_length_m = coxa_length_m + femur_length_m + tibia_length_m + foot_radius_m
+"""TC axis to foot tip, stretched: 0.25 m as in the paper (tibia 0.128 m, the public
+model's 0.115 m lengthened to match)."""
+
+# --- masses (kg) -------------------------------------------------------------------
+total_mass_kg = 4.2
+tc_servo_mass_kg = 0.082
+coxa_mass_kg = 0.09
+femur_mass_kg = 0.02
+tibia_mass_kg = 0.13
+leg_mass_kg = tc_servo_mass_kg + coxa_mass_kg + femur_mass_kg + tibia_mass_kg
+body_mass_kg = total_mass_kg - N_LEGS * leg_mass_kg
+gravity_mps2 = 9.82
+"""g used by the paper's cost of transport."""
+
+# --- joint limits (rad), per joint type, in this project's sign conventions ----------
+_deg = math.pi / 180.0
+JOINT_RANGE_RAD: dict[str, tuple[float, float]] = {
+    "tc": (-40 * _deg, 40 * _deg),
+    "cf": (-60 * _deg, 110 * _deg),
+    "ft": (-170 * _deg, 10 * _deg),
+}
+
+# --- standing pose (rad): the zero of the CPG-RBF pattern ------------------------------
+STANDING_POSE_RAD: dict[str, float] = {"tc": 0.0, "cf": 0.35, "ft": -1.75}
+"""Neutral joint angles; the CPG-RBF network's output is added to these."""
+
+STANDING_POSE = np.tile([STANDING_POSE_RAD[j] for j in JOINTS], N_LEGS)
+"""(18,) standing joint targets, leg-major."""
+
+# TC neutral angles per leg: the front and hind legs splay forward/back a little.
+TC_SPLAY_RAD = {"f": 0.0, "m": 0.0, "h": 0.0}
+
+# --- Dynamixel XM430-W350 at 12 V (FACTS.md section 2) --------------------------------
+stall_torque_nm = 4.1
+no_load_speed_radps = 4.8
+gear_ratio = 353.5
+full_pwm_error_rad = 0.22
+"""Position error at which the built-in P controller saturates the PWM (estimate)."""
+servo_kp_nm_per_rad = stall_torque_nm / full_pwm_error_rad
+back_emf_damping_nms_per_rad = stall_torque_nm / no_load_speed_radps
+armature_kgm2 = 0.045
+frictionloss_nm = 0.03
+
+# --- control -----------------------------------------------------------------------
+control_rate_hz = 60.0
+physics_timestep_s = 1.0 / 480.0
+learning_frequency_hz = 0.30
+release_time_s = 1.0
+metrics_start_s = 1.3
+obstacle_threshold_m = 0.20
+"""The front distance sensor reports an obstacle below this range. On flat ground at the
+standing height the tilted ray meets the floor at about 0.27 m."""
+foot_touch_threshold_n = 0.05
+"""A foot is in ground contact when its touch sensor reads more than this (N)."""

@@ -1,0 +1,82 @@
+"""Scene assembly: the robot's MJCF plus floor, obstacles and the start-up hold.
+
+Scenes are built from data (:class:`Box` tuples) with ``mujoco.MjSpec``, so that tasks and
+course variants need no MJCF editing. World geoms use contype 2 / conaffinity 1 and robot
+geoms contype 1 / conaffinity 2: the robot touches the world, never itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+
+HOLD_EQUALITY = "hold"
+"""Name of the weld that holds the robot still until it is released."""
+
+
+@dataclass(frozen=True)
+class Box:
+    """A static box in the world. ``pos`` is the centre (m), ``half_size`` the half extents
+    (m), ``yaw_rad`` a rotation about the vertical axis."""
+
+    name: str
+    pos: tuple[float, float, float]
+    half_size: tuple[float, float, float]
+    yaw_rad: float = 0.0
+    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
+
+
+def build_model(
+    robot_mjcf: Path,
+    boxes: Sequence[Box] = (),
+    *,
+    floor_half_size_m: float = 20.0,
+    hold: bool = True,
+    markers: Sequence[tuple[str, tuple[float, float, float]]] = (),
+) -> mujoco.MjModel:
+    """Compile robot + flat floor + ``boxes`` (+ a weld holding the base while active).
+
+    Args:
+        robot_mjcf: path of the robot's MJCF (its root body must be named ``base``).
+        boxes: static obstacles (steps, walls, plates).
+        floor_half_size_m: half size of the floor plane.
+        hold: add the ``hold`` weld of the base to the world (active at reset).
+        markers: (name, position) of small visual-only spheres (e.g. waypoints, targets).
+    """
+    spec = mujoco.MjSpec.from_file(str(robot_mjcf))
+    world = spec.worldbody
+    tex = spec.add_texture(
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.34, 0.36], rgb2=[0.42, 0.44, 0.46], width=256, height=256,
+    )
+    mat = spec.add_material(name="grid", texrepeat=[8, 8])
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+    world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[floor_half_size_m, floor_half_size_m, 0.1], contype=2, conaffinity=1,
+        material="grid", friction=[1.0, 0.02, 0.001],
+    )
+    for box in boxes:
+        half = box.yaw_rad / 2
+        world.add_geom(
+            name=box.name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(box.pos),
+            size=list(box.half_size), quat=[math.cos(half), 0, 0,
+                                            math.sin(half)],
+            contype=2, conaffinity=1, rgba=list(box.rgba), friction=[1.0, 0.02, 0.001],
+        )
+    for name, pos in markers:
+        world.add_geom(
+            name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=list(pos), size=[0.03, 0, 0],
+            contype=0, conaffinity=0, rgba=[0.9, 0.1, 0.1, 0.8],
+        )
+    if hold:
+        spec.add_equality(
+            name=HOLD_EQUALITY, type=mujoco.mjtEq.mjEQ_WELD, name1="base",
+            objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.005, 1.0],
+        )
+    return spec.compile()

@@ -1,0 +1,248 @@
+"""The 60 Hz control loop over a batch of MuJoCo simulations.
+
+:class:`BatchSimulation` runs ``n_sims`` copies of one scene in lock-step on a thread pool
+(``mujoco.batch.Batch``, which releases the GIL and is bit-identical to a plain loop at any
+thread count). Each control tick the caller hands in one ``(n_sims, 18)`` array of joint
+targets; the loop delays it by ``command_delay_steps`` ticks (the robot's and the authors'
+ROS set-up's command latency), writes it to the servos and runs the physics substeps.
+
+A simulation that raises a MuJoCo error or whose state becomes non-finite is flagged in
+:attr:`BatchSimulation.unstable`, stops being stepped and keeps its last state; the others
+continue.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from types import ModuleType
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from locoadapt.robots.morf import constants as morf_constants
+from locoadapt.sim.scene import HOLD_EQUALITY
+from locoadapt.sim.sensors import Observation, YawUnwrapper, obstacle_signal, quat_to_rpy
+from locoadapt.sim.servo import ServoSpec
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Timing of the control loop.
+
+    Attributes:
+        control_rate_hz: controller rate (the paper: 60 Hz).
+        physics_timestep_s: MuJoCo timestep; must divide the control period evenly.
+        command_delay_steps: ticks between computing a command and the servo receiving it.
+        release_time_s: the robot is held still by a weld until this time (authors: 1 s).
+        n_threads: worker threads for the batch (0 = all cores).
+        max_joint_speed_radps: a joint faster than this marks the simulation unstable.
+    """
+
+    control_rate_hz: float = morf_constants.control_rate_hz
+    physics_timestep_s: float = morf_constants.physics_timestep_s
+    command_delay_steps: int = 1
+    release_time_s: float = morf_constants.release_time_s
+    n_threads: int = 0
+    max_joint_speed_radps: float = 200.0
+
+    def __post_init__(self) -> None:
+        if self.control_rate_hz <= 0 or self.physics_timestep_s <= 0:
+            raise ValueError("control_rate_hz and physics_timestep_s must be > 0")
+        ratio = 1.0 / (self.control_rate_hz * self.physics_timestep_s)
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(
+                f"physics_timestep_s={self.physics_timestep_s} must divide the control period "
+                f"1/{self.control_rate_hz} s evenly"
+            )
+        if self.command_delay_steps < 0:
+            raise ValueError("command_delay_steps must be >= 0")
+        if self.n_threads < 0:
+            raise ValueError("n_threads must be >= 0 (0 = all cores)")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return round(1.0 / (self.control_rate_hz * self.physics_timestep_s))
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+
+class BatchSimulation:
+    """``n_sims`` lock-stepped simulations of one compiled scene.
+
+    Args:
+        model: the compiled scene (robot + world), e.g. from :func:`locoadapt.sim.scene.build_model`.
+        n_sims: number of simulations.
+        config: loop timing.
+        robot: the robot's constants module (joint names, standing pose, sensors).
+        servo: servo figures (for the net torque and ``motor_performance``).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        n_sims: int,
+        config: SimulationConfig | None = None,
+        robot: ModuleType = morf_constants,
+        servo: ServoSpec | None = None,
+    ):
+        if n_sims < 1:
+            raise ValueError("n_sims must be >= 1")
+        self.config = config or SimulationConfig()
+        self.robot = robot
+        self.servo = servo or ServoSpec()
+        model = _with_timestep(model, self.config.physics_timestep_s)
+        self.model = model
+        self.n_sims = n_sims
+        self.batch = mujoco.batch.Batch(model, n_sims, self.config.n_threads, persistent=True)
+        # --- index arrays, all from the robot's name tables ---------------------------
+        jids = [model.joint(n).id for n in robot.JOINT_NAMES]
+        self._qadr = np.array([model.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([model.jnt_dofadr[j] for j in jids])
+        self._act = np.array([model.actuator(n).id for n in robot.JOINT_NAMES])
+        root = model.joint("root")
+        self._root_q = int(model.jnt_qposadr[root.id])
+        self._root_v = int(model.jnt_dofadr[root.id])
+
+        def sens(name: str) -> slice:
+            s = model.sensor(name)
+            return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+
+        self._s_gyro = sens("imu_gyro")
+        self._s_touch = np.array([sens(f"{leg}_touch").start for leg in robot.LEGS])
+        self._s_footvel = np.array(
+            [np.arange(sens(f"{leg}_foot_vel").start, sens(f"{leg}_foot_vel").stop)
+             for leg in robot.LEGS]
+        )
+        self._s_range = sens("front_range").start
+        self._hold = model.equality(HOLD_EQUALITY).id if _has_equality(model) else None
+        # --- live arrays -------------------------------------------------------------
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+        self.time_arr = self.batch.bind("time")
+        self.sensordata = self.batch.bind("sensordata")
+        self.actuator_force = self.batch.bind("actuator_force")
+        self.eq_active = self.batch.bind("eq_active") if self._hold is not None else None
+        self._damping = self.batch.expand("dof_damping")
+        self._nominal_damping = np.array(model.dof_damping[self._vadr])
+        self._yaw = YawUnwrapper(n_sims)
+        self.motor_performance = np.ones(n_sims)
+        self.reset()
+
+    # ------------------------------------------------------------------ state control
+    def reset(self) -> Observation:
+        """Reset all simulations to the standing pose, held, at time 0."""
+        self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.qpos[:, self._qadr] = self.robot.STANDING_POSE
+        self.ctrl[:, self._act] = self.robot.STANDING_POSE
+        if self.eq_active is not None:
+            self.eq_active[:, self._hold] = 1.0
+        self.batch.forward()
+        self.tick = 0
+        self.released = self.eq_active is None
+        self.unstable = np.zeros(self.n_sims, dtype=bool)
+        self._warnings = self.batch.warning[:, _BAD_STATE_WARNINGS, 1].sum(axis=1)
+        self.set_motor_performance(np.ones(self.n_sims))
+        d = self.config.command_delay_steps
+        self._delay = np.tile(self.robot.STANDING_POSE, (d + 1, self.n_sims, 1))
+        self._yaw.reset(quat_to_rpy(self.qpos[:, self._root_q + 3 : self._root_q + 7])[2])
+        return self.observe()
+
+    def set_motor_performance(self, performance: np.ndarray | float) -> None:
+        """Per-simulation motor performance (1.0 nominal, 0.7 = 30% slower); takes effect
+        from the next physics step without recompiling the model."""
+        perf = np.broadcast_to(np.asarray(performance, dtype=float), (self.n_sims,)).copy()
+        if np.array_equal(perf, self.motor_performance):
+            return
+        self._damping[:, self._vadr] = self._nominal_damping[None, :] / perf[:, None]
+        self.motor_performance = perf
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the loop (s)."""
+        return self.tick * self.config.control_period_s
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, commands: np.ndarray) -> Observation:
+        """Send ``commands`` (n_sims, 18) joint targets (rad) and advance one control tick."""
+        commands = np.asarray(commands, dtype=float)
+        if commands.shape != (self.n_sims, len(self._act)):
+            raise ValueError(f"commands must have shape {(self.n_sims, len(self._act))}")
+        d = self.config.command_delay_steps
+        self._delay[self.tick % (d + 1)] = commands
+        self.ctrl[:, self._act] = self._delay[(self.tick + 1) % (d + 1)] if d else commands
+        active = None if not self.unstable.any() else np.flatnonzero(~self.unstable)
+        if active is None or len(active):
+            try:
+                self.batch.step(ids=active, nstep=self.config.substeps)
+            except mujoco.batch.SimulationError as err:
+                self.unstable[err.ids] = True
+        self.tick += 1
+        # MuJoCo resets a simulation whose qpos / qvel / qacc goes bad and counts a warning
+        warnings = self.batch.warning[:, _BAD_STATE_WARNINGS, 1].sum(axis=1)
+        bad = (warnings > self._warnings) | ~np.isfinite(self.qpos).all(axis=1) | (
+            np.abs(self.qvel[:, self._vadr]).max(axis=1) > self.config.max_joint_speed_radps
+        )
+        self.unstable |= bad
+        self._warnings = warnings
+        if not self.released and self.time_s >= self.config.release_time_s - 1e-9:
+            self.eq_active[:, self._hold] = 0.0
+            self.released = True
+        return self.observe()
+
+    def observe(self) -> Observation:
+        """Current sensor readings (copies; safe to keep)."""
+        q = self.qpos
+        quat = q[:, self._root_q + 3 : self._root_q + 7]
+        roll, pitch, yaw = quat_to_rpy(quat)
+        sd = self.sensordata
+        jvel = self.qvel[:, self._vadr]
+        torque = self.actuator_force[:, self._act] - self._damping[:, self._vadr] * jvel
+        rng = sd[:, self._s_range].copy()
+        return Observation(
+            time_s=np.full(self.n_sims, self.time_s),
+            joint_pos=q[:, self._qadr].copy(),
+            joint_vel=jvel,
+            joint_torque=torque,
+            roll=roll,
+            pitch=pitch,
+            yaw=self._yaw(yaw),
+            gyro=sd[:, self._s_gyro].copy(),
+            foot_contact=sd[:, self._s_touch] > self.robot.foot_touch_threshold_n,
+            foot_speed=np.linalg.norm(sd[:, self._s_footvel], axis=2),
+            range_m=rng,
+            obstacle=obstacle_signal(rng, self.robot.obstacle_threshold_m),
+            body_pos=q[:, self._root_q : self._root_q + 3].copy(),
+            body_vel=self.qvel[:, self._root_v : self._root_v + 3].copy(),
+        )
+
+    def get_data(self, sim: int = 0) -> mujoco.MjData:
+        """A full MjData of simulation ``sim`` (for rendering)."""
+        return self.batch.get_data(sim)
+
+
+_BAD_STATE_WARNINGS = [
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+]
+
+
+def _has_equality(model: mujoco.MjModel) -> bool:
+    try:
+        model.equality(HOLD_EQUALITY)
+    except KeyError:
+        return False
+    return True
+
+
+def _with_timestep(model: mujoco.MjModel, timestep_s: float) -> mujoco.MjModel:
+    if abs(model.opt.timestep - timestep_s) > 1e-12:
+        model = copy.copy(model)
+        model.opt.timestep = timestep_s
+    return model

@@ -1,0 +1,74 @@
+"""The MORF MJCF: mass, leg length, sign conventions, generator in sync."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from locoadapt.robots.morf import MJCF_PATH, generate
+from locoadapt.robots.morf import constants as c
+
+
+@pytest.fixture(scope="module")
+def model():
+    return mujoco.MjModel.from_xml_path(str(MJCF_PATH))
+
+
+def foot_positions(model, qpos_joints):
+    d = mujoco.MjData(model)
+    adr = [model.jnt_qposadr[model.joint(n).id] for n in c.JOINT_NAMES]
+    d.qpos[adr] = qpos_joints
+    mujoco.mj_kinematics(model, d)
+    return np.array([d.site(s).xpos.copy() for s in c.FOOT_SITES])
+
+
+def test_generated_file_in_sync():
+    assert MJCF_PATH.read_text() == generate.morf_xml()
+
+
+def test_total_mass_matches_real_robot(model):
+    total = float(np.sum(model.body_mass))
+    assert total == pytest.approx(c.total_mass_kg, rel=0.02)
+
+
+def test_leg_length_stretched(model):
+    """TC axis to foot tip with every joint at 0 (stretched leg): 0.25 m +- 5%."""
+    feet = foot_positions(model, np.zeros(c.N_JOINTS))
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    for leg, foot in zip(c.LEGS, feet, strict=True):
+        tc = d.xpos[model.body(f"{leg}_coxa").id]
+        tip = np.linalg.norm(foot - tc) + c.foot_radius_m
+        assert tip == pytest.approx(0.25, rel=0.05)
+
+
+def test_body_dimensions(model):
+    half = model.geom("base").size
+    assert 2 * half[0] == pytest.approx(0.40, abs=0.01)
+    feet = foot_positions(model, c.STANDING_POSE)
+    assert feet[:, 0].max() - feet[:, 0].min() > 0.25   # front to hind foot
+
+
+@pytest.mark.parametrize("joint,axis,sign", [("tc", 0, 1.0), ("cf", 2, 1.0)])
+def test_sign_conventions(model, joint, axis, sign):
+    """+TC moves every foot forward (+x); +CF lifts every foot (+z)."""
+    base = foot_positions(model, c.STANDING_POSE)
+    q = c.STANDING_POSE.copy()
+    q[c.JOINTS.index(joint)::c.N_JOINT_TYPES] += 0.2
+    moved = foot_positions(model, q)
+    assert np.all(sign * (moved[:, axis] - base[:, axis]) > 0.01)
+
+
+def test_ft_positive_raises_tibia(model):
+    """+FT rotates the tibia up: from the standing pose every foot rises and moves out."""
+    base = foot_positions(model, c.STANDING_POSE)
+    q = c.STANDING_POSE.copy()
+    q[2::3] += 0.3
+    moved = foot_positions(model, q)
+    assert np.all(moved[:, 2] > base[:, 2] + 0.01)
+    assert np.all(np.abs(moved[:, 1]) > np.abs(base[:, 1]))
+
+
+def test_standing_pose_feet_on_ground(model):
+    """At the standing pose and the initial height the foot spheres just touch z=0."""
+    feet = foot_positions(model, c.STANDING_POSE)
+    assert np.allclose(feet[:, 2] - c.foot_radius_m, 0.0, atol=0.004)
