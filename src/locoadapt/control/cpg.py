@@ -61,11 +61,6 @@ def phi_to_hz(phi, control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ):
     return np.asarray(phi, dtype=float)[()] * control_rate_hz / (2.0 * math.pi)
 
 
-def _check_phi(phi: np.ndarray) -> None:
-    if not np.all((phi > 0.0) & (phi < math.pi)):
-        raise UserError(f"phi: expected values in (0, pi) rad/tick, got {phi}")
-
-
 class SO2CPG:
     """Batch of ``n_sims`` independent SO(2) oscillators (eqs. 1-2).
 
@@ -103,12 +98,23 @@ class SO2CPG:
         self.n_sims = int(n_sims)
         self.alpha = float(alpha)
         self.initial_output = np.asarray(initial_output, dtype=float).reshape(2)
-        self.output = np.tile(self.initial_output, (self.n_sims, 1))
+        self._output = np.tile(self.initial_output, (self.n_sims, 1))
         self._phi = np.empty(self.n_sims)
-        # weights alpha * R(phi)^T laid out so that  new = output @ _wt  (row vectors)
-        self._wt = np.empty((self.n_sims, 2, 2))
-        self._tmp = np.empty((self.n_sims, 1, 2))
+        # alpha * R(phi) as a complex factor: (o0 + i o1) * alpha e^{-i phi}
+        #   = alpha (cos o0 + sin o1) + i alpha (-sin o0 + cos o1)   (eq. 2 weights)
+        self._rot = np.empty((self.n_sims, 1), dtype=complex)
+        self._z = np.empty((self.n_sims, 1), dtype=complex)
         self.phi = phi
+
+    @property
+    def output(self) -> np.ndarray:
+        """``(n_sims, 2)`` current outputs (the internal array, updated in place by
+        :meth:`step`); assigning copies the values in."""
+        return self._output
+
+    @output.setter
+    def output(self, value: np.ndarray) -> None:
+        self._output[...] = value
 
     @property
     def phi(self) -> np.ndarray:
@@ -117,37 +123,36 @@ class SO2CPG:
 
     @phi.setter
     def phi(self, value: float | np.ndarray) -> None:
-        value = np.broadcast_to(np.asarray(value, dtype=float), (self.n_sims,))
-        _check_phi(value)
+        value = np.asarray(value, dtype=float)
+        if value.shape != self._phi.shape:
+            value = np.broadcast_to(value, self._phi.shape)
+        if not (value.min() > 0.0 and value.max() < math.pi):
+            raise UserError(f"phi: expected values in (0, pi) rad/tick, got {value}")
         self._phi[:] = value
-        c = self.alpha * np.cos(self._phi)
-        s = self.alpha * np.sin(self._phi)
-        # new_i = sum_j w_ij o_j with w00 = c, w01 = s, w10 = -s, w11 = c;
-        # as a row vector: new = o @ W^T, W^T = [[c, -s], [s, c]].
-        self._wt[:, 0, 0] = c
-        self._wt[:, 0, 1] = -s
-        self._wt[:, 1, 0] = s
-        self._wt[:, 1, 1] = c
+        np.multiply(self._phi, -1j, out=self._rot[:, 0])
+        np.exp(self._rot, out=self._rot)
+        self._rot *= self.alpha
 
     def step(self, phi: float | np.ndarray | None = None) -> np.ndarray:
         """Advance one control tick (eqs. 1-2) and return the new ``(n_sims, 2)`` output.
 
-        If ``phi`` (rad/tick) is given it is set first, so the tick uses it. The returned
-        array is :attr:`output` itself (updated in place on every tick); copy it if you
-        keep it.
+        ``o(t+1) = tanh(alpha R(phi) o(t))`` with ``w00 = cos, w01 = sin, w10 = -sin,
+        w11 = cos`` (times alpha). If ``phi`` (rad/tick) is given it is set first, so the
+        tick uses it. The returned array is :attr:`output` itself (updated in place on
+        every tick); copy it if you keep it.
         """
         if phi is not None:
             self.phi = phi
-        np.matmul(self.output[:, None, :], self._wt, out=self._tmp)
-        np.tanh(self._tmp[:, 0, :], out=self.output)
-        return self.output
+        np.multiply(self._output.view(complex), self._rot, out=self._z)
+        np.tanh(self._z.view(float), out=self._output)
+        return self._output
 
     def reset(self, ids: np.ndarray | list[int] | None = None) -> None:
         """Put the outputs of sims ``ids`` (all if ``None``) back to ``initial_output``."""
         if ids is None:
-            self.output[:] = self.initial_output
+            self._output[:] = self.initial_output
         else:
-            self.output[np.asarray(ids)] = self.initial_output
+            self._output[np.asarray(ids)] = self.initial_output
 
 
 def cpg_cycle(

@@ -94,7 +94,9 @@ class DILConfig:
 
     def __post_init__(self) -> None:
         def bad(field: str, expected: str) -> UserError:
-            return UserError(f"DILConfig.{field}: expected {expected}, got {getattr(self, field)!r}")
+            return UserError(
+                f"DILConfig.{field}: expected {expected}, got {getattr(self, field)!r}"
+            )
 
         for name in ("a_f", "a_s"):
             if not 0.0 <= getattr(self, name) < 1.0:
@@ -112,7 +114,9 @@ class DILConfig:
             raise bad("beta", "a non-negative error bias in rad")
         if not (isinstance(self.delay_steps, int | np.integer) and self.delay_steps >= 0):
             raise bad("delay_steps", "a non-negative integer number of control ticks")
-        if not (isinstance(self.start_delay_steps, int | np.integer) and self.start_delay_steps >= 0):
+        if not (
+            isinstance(self.start_delay_steps, int | np.integer) and self.start_delay_steps >= 0
+        ):
             raise bad("start_delay_steps", "a non-negative integer number of control ticks")
         for name in ("signal_filter", "error_filter"):
             if not 0.0 <= getattr(self, name) < 1.0:
@@ -129,6 +133,10 @@ class DILConfig:
             raise bad("control_rate_hz", "a positive rate in Hz")
 
 
+# columns of the per-sim learner state matrix (see DualIntegralLearner)
+_FE, _I, _XF, _XS, _PHI0, _RAW, _ONE = range(7)
+
+
 class DualIntegralLearner:
     """Batch of ``n_sims`` Dual Integral Learners adapting the CPG ``phi`` (eq. 3).
 
@@ -141,12 +149,22 @@ class DualIntegralLearner:
     config:
         :class:`DILConfig`.
 
-    Attributes (all ``(n_sims,)``): ``phi`` (rad/tick), ``raw_error`` (this tick's
-    reduced error before the error filter, rad), ``filtered_error`` (rad), ``x_f``,
-    ``x_s`` (learner states, rad/tick), ``integral`` (sum of e, rad * ticks), ``phi0``.
+    Attributes (all ``(n_sims,)``): ``phi`` (rad/tick; the array :meth:`step` returns,
+    updated in place), and, as read-only copies, ``raw_error`` (this tick's reduced
+    error before the error filter, rad), ``filtered_error`` (rad), ``x_f``, ``x_s``
+    (learner states, rad/tick), ``integral`` (sum of e, rad * ticks), ``phi0``.
+
+    Implementation: the per-sim scalars live in one ``(n_sims, 7)`` matrix
+    ``[E, I, x_f, x_s, phi_0, r, 1]``; away from the bounds and after the start delay,
+    eq. 3 with the error filter is one affine map, applied as a single matrix product
+    (in :meth:`step`). Near a bound or during the start delay the equations are
+    applied one by one (:meth:`_explicit_update`), with anti-windup; both give the same
+    numbers (tested).
     """
 
-    def __init__(self, n_sims: int, phi0: float | np.ndarray, config: DILConfig = DILConfig()) -> None:
+    def __init__(
+        self, n_sims: int, phi0: float | np.ndarray, config: DILConfig = DILConfig()
+    ) -> None:
         if not isinstance(config, DILConfig):
             raise UserError(f"config: expected a DILConfig, got {type(config).__name__}")
         if int(n_sims) < 1:
@@ -154,22 +172,14 @@ class DualIntegralLearner:
         n = self.n_sims = int(n_sims)
         self.config = config
         phi0 = np.array(np.broadcast_to(np.asarray(phi0, dtype=float), (n,)))
-        if not np.all((phi0 >= config.phi_min) & (phi0 <= config.phi_max)):
-            raise UserError(
-                f"phi0: expected values in [phi_min, phi_max] = [{config.phi_min}, {config.phi_max}] rad/tick, got {phi0}"
-            )
-        self.phi0 = phi0
+        self._check_phi0(phi0)
+        self._s = np.zeros((n, 7))
+        self._s[:, _PHI0] = phi0
+        self._s[:, _ONE] = 1.0
         self.phi = phi0.copy()
-        self.raw_error = np.zeros(n)
-        self.filtered_error = np.zeros(n)
-        self.integral = np.zeros(n)
-        # learner states side by side: row 0 = x_f, row 1 = x_s
-        self._x = np.zeros((2, n))
-        self._a = np.array([[config.a_f], [config.a_s]])
-        self._b = np.array([[config.b_f], [config.b_s]])
-        self._c = np.array([[config.c_f], [config.c_s]])
         self._k_signal = 1.0 - config.signal_filter
         self._k_error = 1.0 - config.error_filter
+        self._m = self._affine_map(config)
         self._age = np.zeros(n, dtype=np.int64)  # ticks since (re)start
         self._all_started = config.start_delay_steps == 0
         self._sat_hi = np.zeros(n, dtype=bool)
@@ -178,6 +188,30 @@ class DualIntegralLearner:
         self._n_joints: int | None = None
         self._fresh = np.ones(n, dtype=bool)  # delay line to fill with the next prediction
         self._any_fresh = True
+        self.force_explicit = False
+        """Always use the explicit (slow) update; for tests."""
+
+    def _check_phi0(self, phi0: np.ndarray) -> None:
+        cfg = self.config
+        if not np.all((phi0 >= cfg.phi_min) & (phi0 <= cfg.phi_max)):
+            raise UserError(
+                f"phi0: expected values in [phi_min, phi_max] = [{cfg.phi_min}, "
+                f"{cfg.phi_max}] rad/tick, got {phi0}"
+            )
+
+    @staticmethod
+    def _affine_map(cfg: DILConfig) -> np.ndarray:
+        """``(7, 5)`` matrix M: ``[E, I, x_f, x_s, phi_0, r, 1] @ M`` =
+        ``[E', I', x_f', x_s', phi_0 - x_f' - x_s']`` (error filter + eq. 3, unclipped)."""
+        unit = np.eye(7)
+        ae, ke = cfg.error_filter, 1.0 - cfg.error_filter
+        v_fe = ae * unit[_FE] + ke * unit[_RAW]
+        v_e = v_fe - cfg.beta * unit[_ONE]
+        v_i = unit[_I] + v_e
+        v_xf = cfg.a_f * unit[_XF] + cfg.b_f * v_e + cfg.c_f * v_i
+        v_xs = cfg.a_s * unit[_XS] + cfg.b_s * v_e + cfg.c_s * v_i
+        v_phi = unit[_PHI0] - v_xf - v_xs
+        return np.stack([v_fe, v_i, v_xf, v_xs, v_phi], axis=1)
 
     def _allocate(self, n_joints: int) -> None:
         d = self.config.delay_steps
@@ -185,18 +219,42 @@ class DualIntegralLearner:
         self._delay = np.zeros((d + 1, self.n_sims, n_joints))
         self._head = 0
         self._diff = np.zeros((self.n_sims, n_joints))  # LP_s(f delayed - s)
+        self._diff_next = np.zeros((self.n_sims, n_joints))
         self._tmp = np.empty((self.n_sims, n_joints))
-        self._reduce_scale = 1.0 / n_joints if self.config.error_reduction == "mean" else 1.0
+        self._raw = np.zeros(self.n_sims)
+        scale = 1.0 / n_joints if self.config.error_reduction == "mean" else 1.0
+        self._w_reduce = np.full(n_joints, scale)
+
+    # --- read-only views of the state ------------------------------------------------
+    @property
+    def raw_error(self) -> np.ndarray:
+        """``(n_sims,)`` this tick's reduced absolute error before the error filter (rad)."""
+        return self._s[:, _RAW].copy()
+
+    @property
+    def filtered_error(self) -> np.ndarray:
+        """``(n_sims,)`` low-pass filtered reduced error E (rad); settles at ``beta``."""
+        return self._s[:, _FE].copy()
+
+    @property
+    def integral(self) -> np.ndarray:
+        """``(n_sims,)`` integral (sum over ticks) of ``e = E - beta``."""
+        return self._s[:, _I].copy()
 
     @property
     def x_f(self) -> np.ndarray:
         """Fast learner state ``(n_sims,)`` (a copy)."""
-        return self._x[0].copy()
+        return self._s[:, _XF].copy()
 
     @property
     def x_s(self) -> np.ndarray:
         """Slow learner state ``(n_sims,)`` (a copy)."""
-        return self._x[1].copy()
+        return self._s[:, _XS].copy()
+
+    @property
+    def phi0(self) -> np.ndarray:
+        """``(n_sims,)`` reference frequency parameters phi_0 (rad/tick, a copy)."""
+        return self._s[:, _PHI0].copy()
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -204,21 +262,28 @@ class DualIntegralLearner:
         :func:`~locoadapt.control.cpg.phi_to_hz`)."""
         return phi_to_hz(self.phi, self.config.control_rate_hz)
 
+    # --- update ----------------------------------------------------------------------
     def step(self, predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
         """One tick: forward model ``predicted`` (the joint targets sent this tick, rad)
         and ``measured`` joint positions (rad), both ``(n_sims, J)``; returns the new
         ``phi`` ``(n_sims,)`` rad/tick (the :attr:`phi` array itself, updated in place)."""
         predicted = np.asarray(predicted, dtype=float)
         measured = np.asarray(measured, dtype=float)
-        if predicted.ndim != 2 or predicted.shape[0] != self.n_sims or predicted.shape != measured.shape:
+        if (
+            predicted.ndim != 2
+            or predicted.shape[0] != self.n_sims
+            or predicted.shape != measured.shape
+        ):
             raise UserError(
-                f"predicted, measured: expected two ({self.n_sims}, J) arrays, got {predicted.shape} and {measured.shape}"
+                f"predicted, measured: expected two ({self.n_sims}, J) arrays, "
+                f"got {predicted.shape} and {measured.shape}"
             )
         if self._n_joints != predicted.shape[1]:
             if self._n_joints is not None:
-                raise UserError(f"predicted: expected {self._n_joints} joints, got {predicted.shape[1]}")
+                raise UserError(
+                    f"predicted: expected {self._n_joints} joints, got {predicted.shape[1]}"
+                )
             self._allocate(predicted.shape[1])
-        cfg = self.config
 
         # forward model through the system delay (ring buffer of delay_steps + 1 slots)
         buf = self._delay
@@ -230,78 +295,90 @@ class DualIntegralLearner:
         self._head = (self._head + 1) % buf.shape[0]
         delayed = buf[self._head]
 
-        tmp, diff = self._tmp, self._diff
+        # LP_s on the difference, |.|, reduce over joints (into the state's r column)
+        tmp, old, new = self._tmp, self._diff, self._diff_next
+        st = self._s
         np.subtract(delayed, measured, out=tmp)
-        if math.isfinite(tmp.sum()):
-            tmp -= diff
-            tmp *= self._k_signal
-            diff += tmp
-            np.abs(diff, out=tmp)
-        else:
-            valid = np.isfinite(tmp)
-            np.copyto(tmp, diff, where=~valid)  # hold the filter on bad joints
-            tmp -= diff
-            tmp *= self._k_signal
-            diff += tmp
-            np.abs(diff, out=tmp)
-            tmp[~valid] = cfg.nan_error_rad
-        raw = self.raw_error
-        np.sum(tmp, axis=1, out=raw)
-        raw *= self._reduce_scale
+        tmp -= old
+        tmp *= self._k_signal
+        np.add(old, tmp, out=new)
+        np.abs(new, out=tmp)
+        np.matmul(tmp, self._w_reduce, out=st[:, _RAW])
 
-        fe = self.filtered_error
-        fe += self._k_error * (raw - fe)
-        e = fe - cfg.beta
+        if self._all_started and not (self._any_sat or self.force_explicit):
+            # fast path: error filter + eq. 3 as one affine map; commit only if no sim
+            # leaves [phi_min, phi_max] (a NaN fails the comparison too)
+            out = st @ self._m
+            phi_raw = out[:, 4]
+            if phi_raw.min() >= self.config.phi_min and phi_raw.max() <= self.config.phi_max:
+                st[:, :4] = out[:, :4]
+                self.phi[:] = phi_raw
+                self._diff, self._diff_next = new, old
+                return self.phi
 
+        raw = st[:, _RAW]
+        if not np.all(np.isfinite(raw)):  # non-finite joints: hold, count nan_error_rad
+            bad = ~np.isfinite(new)
+            new[bad] = old[bad]
+            np.abs(new, out=tmp)
+            tmp[bad] = self.config.nan_error_rad
+            np.matmul(tmp, self._w_reduce, out=raw)
+        self._diff, self._diff_next = new, old
+
+        active = None
         if not self._all_started:
             self._age += 1
-            active = self._age > cfg.start_delay_steps
+            active = self._age > self.config.start_delay_steps
             if active.all():
                 self._all_started = True
-            else:
-                e = np.where(active, e, 0.0)
-                self._update_learner(e, active)
-                return self.phi
-        self._update_learner(e, None)
+                active = None
+        self._explicit_update(active)
         return self.phi
 
-    def _update_learner(self, e: np.ndarray, active: np.ndarray | None) -> None:
+    def _explicit_update(self, active: np.ndarray | None) -> None:
+        """Error filter and eq. 3 term by term, with anti-windup and, if ``active`` is
+        given, learner updates only for sims past the start delay."""
         cfg = self.config
-        e_int = e
-        if self._any_sat:
-            # anti-windup: no integration that pushes phi further past a bound
-            push_out = (self._sat_hi & (e < 0.0)) | (self._sat_lo & (e > 0.0))
-            e_int = np.where(push_out, 0.0, e)
-        self.integral += e_int
-        x = self._x
-        x_old = x.copy() if active is not None else None
-        x *= self._a
-        x += self._b * e
-        x += self._c * self.integral
+        s = self._s
+        fe = s[:, _FE]
+        fe += self._k_error * (s[:, _RAW] - fe)
+        e = fe - cfg.beta
         if active is not None:
-            np.copyto(x, x_old, where=~active)
-        phi_raw = self.phi0 - (x[0] + x[1])
+            e = np.where(active, e, 0.0)
+        # anti-windup: no integration that pushes phi further past a bound
+        push_out = (self._sat_hi & (e < 0.0)) | (self._sat_lo & (e > 0.0))
+        s[:, _I] += np.where(push_out, 0.0, e)
+        x_f = cfg.a_f * s[:, _XF] + cfg.b_f * e + cfg.c_f * s[:, _I]
+        x_s = cfg.a_s * s[:, _XS] + cfg.b_s * e + cfg.c_s * s[:, _I]
+        if active is not None:
+            x_f = np.where(active, x_f, s[:, _XF])
+            x_s = np.where(active, x_s, s[:, _XS])
+        s[:, _XF] = x_f
+        s[:, _XS] = x_s
+        phi_raw = s[:, _PHI0] - (x_f + x_s)
+        self._clip(phi_raw)
+        if active is not None:
+            self.phi[~active] = s[~active, _PHI0]
+
+    def _clip(self, phi_raw: np.ndarray) -> None:
+        cfg = self.config
         np.clip(phi_raw, cfg.phi_min, cfg.phi_max, out=self.phi)
-        if active is not None:
-            self.phi[~active] = self.phi0[~active]
         np.greater(phi_raw, cfg.phi_max, out=self._sat_hi)
         np.less(phi_raw, cfg.phi_min, out=self._sat_lo)
         self._any_sat = bool(self._sat_hi.any() or self._sat_lo.any())
 
     def reset(self, ids=None, phi0: float | np.ndarray | None = None) -> None:
         """Restart sims ``ids`` (all if ``None``): phi back to phi_0 (optionally a new
-        ``phi0``), learner states, integral, filter cleared, the delay line refilled from the next prediction, start delay
-        restarted."""
+        ``phi0``), learner states, integral and filters cleared, the delay line refilled
+        from the next prediction, the start delay restarted."""
         sel = slice(None) if ids is None else np.asarray(ids)
+        s = self._s
         if phi0 is not None:
-            new = np.broadcast_to(np.asarray(phi0, dtype=float), self.phi0[sel].shape)
-            if not np.all((new >= self.config.phi_min) & (new <= self.config.phi_max)):
-                raise UserError(f"phi0: expected values in [phi_min, phi_max] rad/tick, got {phi0}")
-            self.phi0[sel] = new
-        self.phi[sel] = self.phi0[sel]
-        for arr in (self.raw_error, self.filtered_error, self.integral):
-            arr[sel] = 0.0
-        self._x[:, sel] = 0.0
+            new = np.array(np.broadcast_to(np.asarray(phi0, dtype=float), s[sel, _PHI0].shape))
+            self._check_phi0(new)
+            s[sel, _PHI0] = new
+        self.phi[sel] = s[sel, _PHI0]
+        s[sel, _FE] = s[sel, _I] = s[sel, _XF] = s[sel, _XS] = s[sel, _RAW] = 0.0
         self._age[sel] = 0
         self._sat_hi[sel] = False
         self._sat_lo[sel] = False

@@ -22,7 +22,9 @@ def _check_a(a, shape: tuple[int, ...], name: str = "a") -> np.ndarray:
     try:
         np.broadcast_to(a_arr, shape)
     except ValueError:
-        raise UserError(f"{name}: shape {a_arr.shape} does not broadcast to the filter shape {shape}") from None
+        raise UserError(
+            f"{name}: shape {a_arr.shape} does not broadcast to the filter shape {shape}"
+        ) from None
     return a_arr
 
 
@@ -76,11 +78,14 @@ class FilterChain:
     the input stops and decays slowly.
     """
 
-    def __init__(self, a_values: Sequence[float], shape: int | tuple[int, ...], initial=0.0) -> None:
+    def __init__(
+        self, a_values: Sequence[float], shape: int | tuple[int, ...], initial=0.0
+    ) -> None:
         if len(a_values) < 1:
             raise UserError("a_values: expected at least one filter coefficient, got none")
         self.stages = tuple(
-            LowPassFilter(_check_a(a, (), f"a_values[{i}]"), shape, initial) for i, a in enumerate(a_values)
+            LowPassFilter(_check_a(a, (), f"a_values[{i}]"), shape, initial)
+            for i, a in enumerate(a_values)
         )
         self.shape = self.stages[0].shape
 

@@ -19,11 +19,12 @@ exactly ``n_sims`` CPG outputs.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from locoadapt.control.rbf import DEFAULT_N_KERNELS, RBFLayer
+from locoadapt.control.cpg import cpg_cycle, hz_to_phi
+from locoadapt.control.rbf import DEFAULT_LEARNING_FREQUENCY_HZ, DEFAULT_N_KERNELS, RBFLayer
 from locoadapt.errors import UserError
 from locoadapt.robots.morf.constants import N_JOINT_TYPES, TRIPOD_PHASE
 
@@ -103,30 +104,47 @@ class CPGRBFNetwork:
         self._modules = modules
         self._n_jt = n_jt
 
-        # exponent of eq. 4 for s*o (s = +1, -1), expanded:
-        #   -|s o - mu|^2 / sigma2 = (2 s o.mu - |mu|^2 - |o|^2) / sigma2
+        # Exponent of eq. 4 for s * o (s = +1, -1), expanded so that one matmul gives
+        # both signs:  -|s o - mu|^2 / sigma2 = (2 s o.mu - o0^2 - o1^2 - |mu|^2) / sigma2
+        # = z @ lin with z = (o0, o1, o0^2, o1^2, 1); lin is (5, 2H): [sign +1 | sign -1].
         mu, s2 = rbf.means, rbf.sigma2
-        self._lin = np.concatenate([2.0 * mu.T / s2, -2.0 * mu.T / s2], axis=1)  # (2, 2H)
-        self._bias = np.tile(-np.einsum("hi,hi->h", mu, mu) / s2, 2)  # (2H,)
-        self._inv_s2 = 1.0 / s2
+        lin = np.empty((5, 2 * h))
+        lin[0:2, :h] = 2.0 * mu.T / s2
+        lin[0:2, h:] = -2.0 * mu.T / s2
+        lin[2:4] = -1.0 / s2
+        lin[4] = np.tile(-np.einsum("hi,hi->h", mu, mu) / s2, 2)
+        self._lin = lin
+        self._z: np.ndarray | None = None  # (n, 5) buffer, last column 1
 
-        # all weights side by side: (..., H, (1+N)*J)
+        # all weights side by side, W_all: (..., H, (1+N)*J), then block-diagonal over the
+        # two signs, W_bd: (..., 2H, 2*(1+N)*J), so that act(n, 2H) @ W_bd gives
+        # y[n, s, m, j] = sum_h act_s[n, h] W_bm[h, j] for both signs s in one product.
         blocks = [base, *modules]
         batch = [b.shape[0] for b in blocks if b.ndim == 3]
         if batch and any(b != batch[0] for b in batch):
             raise UserError(f"module_weights: batch sizes {batch} of the weights differ")
         self._weight_batch = batch[0] if batch else None
-        if self._weight_batch is not None:
-            blocks = [np.broadcast_to(b, (self._weight_batch, h, n_jt)) for b in blocks]
-        self._w_all = np.ascontiguousarray(np.concatenate(blocks, axis=-1))
-        self._coef: np.ndarray | None = None  # (n, L, 1, 1+N) buffer, [..., 0] = 1
+        lead = () if self._weight_batch is None else (self._weight_batch,)
+        w_all = np.concatenate([np.broadcast_to(b, (*lead, h, n_jt)) for b in blocks], axis=-1)
+        k = w_all.shape[-1]
+        w_bd = np.zeros((*lead, 2 * h, 2 * k))
+        w_bd[..., :h, :k] = w_all
+        w_bd[..., h:, k:] = w_all
+        self._w_bd = w_bd
+        # per-leg mixing matrix C[n, leg, s, m] (flattened over s, m): out = C @ y, with
+        # C = 1 at (src(leg), m=0), S[n, m, leg] at (src(leg), m>0) and 0 on the other sign.
+        self._legs = np.arange(phase.size)
+        self._coef: np.ndarray | None = None
 
     @staticmethod
     def _check_weights(w, name: str, h: int, n_jt: int | None) -> np.ndarray:
         w = np.array(w, dtype=float)
         if w.ndim not in (2, 3) or w.shape[-2] != h or (n_jt is not None and w.shape[-1] != n_jt):
             want = f"({h}, {'J' if n_jt is None else n_jt})"
-            raise UserError(f"{name}: expected an {want} array (or with a leading n_sims axis), got shape {w.shape}")
+            raise UserError(
+                f"{name}: expected an {want} array (or with a leading n_sims axis), "
+                f"got shape {w.shape}"
+            )
         if not np.all(np.isfinite(w)):
             raise UserError(f"{name}: expected finite weights, got NaN or inf")
         w.setflags(write=False)
@@ -184,21 +202,22 @@ class CPGRBFNetwork:
 
     # --- evaluation ---------------------------------------------------------------
     def _signed_activations(self, cpg_output: np.ndarray) -> np.ndarray:
-        """``(n, 2, H)``: activations of ``o`` (index 0) and ``-o`` (index 1)."""
+        """``(n, 2H)``: activations of ``o`` (first H) and ``-o`` (last H), eq. 4."""
         o = np.asarray(cpg_output, dtype=float)
         if o.ndim != 2 or o.shape[1] != 2:
             raise UserError(f"cpg_output: expected an (n_sims, 2) array, got shape {o.shape}")
-        e = o @ self._lin
-        e += self._bias
-        r = np.einsum("ni,ni->n", o, o)
-        r *= self._inv_s2
-        e -= r[:, None]
-        np.exp(e, out=e)
-        return e.reshape(o.shape[0], 2, self._rbf.n_kernels)
+        z = self._z
+        if z is None or z.shape[0] != o.shape[0]:
+            z = self._z = np.ones((o.shape[0], 5))
+        z[:, 0:2] = o
+        np.square(o, out=z[:, 2:4])
+        e = z @ self._lin
+        return np.exp(e, out=e)
 
     def activations(self, cpg_output: np.ndarray) -> np.ndarray:
         """RBF activations per leg (eq. 4), ``(n_sims, 2)`` -> ``(n_sims, L, H)``."""
-        return self._signed_activations(cpg_output)[:, self._leg_src]
+        a = self._signed_activations(cpg_output)
+        return a.reshape(a.shape[0], 2, self._rbf.n_kernels)[:, self._leg_src]
 
     def __call__(self, cpg_output: np.ndarray, signals: np.ndarray | None = None) -> np.ndarray:
         """Motor outputs (eq. 6), rad offsets, ``(n_sims, L, J)`` (a new array).
@@ -208,26 +227,64 @@ class CPGRBFNetwork:
         """
         a = self._signed_activations(cpg_output)
         n = a.shape[0]
-        if self._weight_batch is not None and n != self._weight_batch:
-            raise UserError(f"cpg_output: the weights are batched for {self._weight_batch} sims, got {n}")
-        y = np.matmul(a, self._w_all)  # (n, 2, (1+N)*J)
         n_mod, n_legs, n_jt = len(self._modules), self._leg_phase.size, self._n_jt
+        if self._weight_batch is None:
+            y = a @ self._w_bd  # (n, 2 * (1+N) * J)
+        else:
+            if n != self._weight_batch:
+                raise UserError(
+                    f"cpg_output: the weights are batched for {self._weight_batch} sims, got {n}"
+                )
+            y = np.matmul(a[:, None, :], self._w_bd)
         if signals is None or n_mod == 0:
             if signals is not None and np.shape(signals) != (n, 0, n_legs):
-                raise UserError(f"signals: expected shape ({n}, 0, {n_legs}), got {np.shape(signals)}")
-            return y[:, :, :n_jt][:, self._leg_src]
+                raise UserError(
+                    f"signals: expected shape ({n}, 0, {n_legs}), got {np.shape(signals)}"
+                )
+            return y.reshape(n, 2, 1 + n_mod, n_jt)[:, self._leg_src, 0, :]
         signals = np.asarray(signals, dtype=float)
         if signals.shape != (n, n_mod, n_legs):
-            raise UserError(f"signals: expected shape ({n}, {n_mod}, {n_legs}), got {signals.shape}")
+            raise UserError(
+                f"signals: expected shape ({n}, {n_mod}, {n_legs}), got {signals.shape}"
+            )
         coef = self._coef
         if coef is None or coef.shape[0] != n:
-            coef = self._coef = np.ones((n, n_legs, 1, 1 + n_mod))
-        coef[:, :, 0, 1:] = signals.transpose(0, 2, 1)
-        yl = y.reshape(n, 2, 1 + n_mod, n_jt)[:, self._leg_src]  # (n, L, 1+N, J)
-        return np.matmul(coef, yl)[:, :, 0, :]
+            coef = self._coef = np.zeros((n, n_legs, 2, 1 + n_mod))
+            coef[:, self._legs, self._leg_src, 0] = 1.0
+        coef[:, self._legs, self._leg_src, 1:] = signals.transpose(0, 2, 1)
+        return np.matmul(
+            coef.reshape(n, n_legs, 2 * (1 + n_mod)), y.reshape(n, 2 * (1 + n_mod), n_jt)
+        )
 
     def __repr__(self) -> str:
         return (
             f"CPGRBFNetwork(n_kernels={self.n_kernels}, n_legs={self.n_legs}, "
             f"n_joint_types={self.n_joint_types}, n_modules={self.n_modules})"
         )
+
+
+def fit_pattern_weights(
+    rbf: RBFLayer,
+    pattern: Callable[[np.ndarray], np.ndarray],
+    frequency_hz: float = DEFAULT_LEARNING_FREQUENCY_HZ,
+    n_points: int = 400,
+    ridge: float = 1e-6,
+) -> np.ndarray:
+    """Least-squares ``(H, J)`` weights whose output over one CPG cycle follows ``pattern``.
+
+    ``pattern(theta)`` maps the cycle phase ``theta`` ``(P,)`` in rad (0 at the start
+    state ``(A, 0)``, growing by ``2 pi`` per period; ``P = n_points``) to joint offsets
+    ``(P, J)`` in rad. The cycle is :func:`~locoadapt.control.cpg.cpg_cycle` at
+    ``frequency_hz`` (60 Hz control, ``alpha = 1.01``); ``ridge`` is a Tikhonov term.
+    Handy for hand-made gaits (initial weights, tests, demos).
+    """
+    cycle = cpg_cycle(float(hz_to_phi(frequency_hz)), int(n_points))
+    theta = np.arange(int(n_points)) * (2.0 * np.pi / int(n_points))
+    target = np.asarray(pattern(theta), dtype=float)
+    if target.ndim != 2 or target.shape[0] != int(n_points):
+        raise UserError(
+            f"pattern: expected a ({n_points}, J) array for {n_points} phases, got {target.shape}"
+        )
+    act = rbf(cycle)
+    lhs = act.T @ act + ridge * np.eye(rbf.n_kernels)
+    return np.linalg.solve(lhs, act.T @ target)

@@ -9,8 +9,10 @@ clipped by a speed limit, optionally after a pure transport delay::
 
 It is the simplest plant in which tracking error grows with frequency: for a sine of
 amplitude ``A`` at ``f`` Hz, the rate limit starts to bite near
-``f = v_max / (2 pi A)``. The response delay seen by a forward model is about
-``delay_steps + 1 / (1 - lag)`` ticks (``lag = 0.5``: two ticks).
+``f = v_max / (2 pi A)``. Read right after :meth:`SyntheticServoPlant.step`, the
+positions follow the targets with a delay of about ``delay_steps + lag / (1 - lag)``
+ticks (``lag = 0.5, delay_steps = 4``: 5 ticks, matching the DIL's default forward-model
+delay).
 """
 
 from __future__ import annotations
@@ -56,11 +58,15 @@ class SyntheticServoPlant:
         delay_steps: int = 0,
     ) -> None:
         if int(n_sims) < 1 or int(n_joints) < 1:
-            raise UserError(f"n_sims, n_joints: expected positive integers, got {n_sims}, {n_joints}")
+            raise UserError(
+                f"n_sims, n_joints: expected positive integers, got {n_sims}, {n_joints}"
+            )
         if not 0.0 <= float(lag) < 1.0:
             raise UserError(f"lag: expected a retention in [0, 1), got {lag}")
         if not float(control_rate_hz) > 0:
-            raise UserError(f"control_rate_hz: expected a positive rate in Hz, got {control_rate_hz}")
+            raise UserError(
+                f"control_rate_hz: expected a positive rate in Hz, got {control_rate_hz}"
+            )
         if int(delay_steps) < 0:
             raise UserError(f"delay_steps: expected a non-negative tick count, got {delay_steps}")
         self.n_sims, self.n_joints = int(n_sims), int(n_joints)

@@ -35,7 +35,9 @@ class RBFLayer:
     def __init__(self, means: np.ndarray, sigma2: float = DEFAULT_SIGMA2) -> None:
         means = np.array(means, dtype=float)
         if means.ndim != 2 or means.shape[1] != 2 or means.shape[0] < 1:
-            raise UserError(f"means: expected an (H, 2) array of kernel centres, got shape {means.shape}")
+            raise UserError(
+                f"means: expected an (H, 2) array of kernel centres, got shape {means.shape}"
+            )
         if not np.all(np.isfinite(means)):
             raise UserError("means: expected finite kernel centres, got NaN or inf")
         if not float(sigma2) > 0:

@@ -128,3 +128,5 @@ obstacle_threshold_m = 0.20
 standing height the tilted ray meets the floor at about 0.27 m."""
 foot_touch_threshold_n = 0.05
 """A foot is in ground contact when its touch sensor reads more than this (N)."""
+desired_body_height_m = 0.11
+"""Body height the height-error reward term compares with (the standing height, m)."""

@@ -1,0 +1,178 @@
+"""Simulation throughput: raw MuJoCo physics vs. our batched 60 Hz control loop.
+
+(a) "raw physics": one ``MjData`` of the MORF walk scene stepped in a plain Python loop,
+    ``mj_step(m, d, nstep=substeps)`` per control tick with the ctrl set once per tick from
+    the hand-made tripod pattern (MORF really walks), on the calling thread.
+(b) "our loop": :class:`~locoadapt.sim.simulation.BatchSimulation` with ``n_sims``
+    simulations and the full :class:`~locoadapt.control.controller.LocomotionController`
+    (base weights fitted to the hand-made tripod) plus the task's sensory pathways in the
+    loop, exactly as :func:`locoadapt.learn.rollout.run_rollouts` wires them, on 1 and 2
+    worker threads.
+
+Throughput is simulated seconds per wall second summed over all simulations. Every
+figure is the best of ``repeats`` runs; (a) and (b) are interleaved so that another
+process on the machine slows all of them alike.
+
+Run: ``PYTHONPATH=src python benchmarks/bench_sim.py`` (prints a table).
+Targets: (b) >= 0.8 x (a) per thread; 2 threads >= 1.8 x 1 thread.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from locoadapt.control.controller import ControllerConfig, LocomotionController
+from locoadapt.robots.morf import constants as morf
+from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.tasks import get_task
+from locoadapt.tasks.patterns import handmade_tripod_commands, handmade_tripod_offsets
+
+
+def tripod_base_weights(frequency_hz: float = morf.learning_frequency_hz) -> np.ndarray:
+    """(H, J) base weights reproducing the hand-made tripod (leg 0, phase +1) on the
+    CPG cycle; small random weights if the fitting helper is unavailable."""
+    try:
+        from locoadapt.control.network import fit_pattern_weights
+        from locoadapt.control.rbf import RBFLayer
+    except ImportError:
+        return np.random.default_rng(0).normal(0.0, 0.1, (20, morf.N_JOINT_TYPES))
+    return fit_pattern_weights(
+        RBFLayer.from_cpg(),
+        lambda theta: handmade_tripod_offsets(theta)[:, 0, :],
+        frequency_hz=frequency_hz,
+    )
+
+
+def _raw_physics(model: mujoco.MjModel, cfg: SimulationConfig, n_ticks: int,
+                 frequency_hz: float) -> tuple[float, float]:
+    """Wall time of ``n_ticks`` control ticks of one MjData; returns (wall_s, min height)."""
+    d = mujoco.MjData(model)
+    jq = np.array([model.jnt_qposadr[model.joint(n).id] for n in morf.JOINT_NAMES])
+    act = np.array([model.actuator(n).id for n in morf.JOINT_NAMES])
+    hold = model.equality("hold").id
+    d.qpos[jq] = morf.STANDING_POSE
+    d.ctrl[act] = morf.STANDING_POSE
+    d.eq_active[hold] = 1
+    mujoco.mj_forward(model, d)
+    substeps, dt = cfg.substeps, cfg.control_period_s
+    release_tick = round(cfg.release_time_s / dt)
+    min_z = np.inf
+    t0 = time.perf_counter()
+    for tick in range(n_ticks):
+        if tick == release_tick:
+            d.eq_active[hold] = 0
+        d.ctrl[act] = handmade_tripod_commands(tick * dt, frequency_hz, 1)[0]
+        mujoco.mj_step(model, d, nstep=substeps)
+        min_z = min(min_z, d.qpos[2])
+    return time.perf_counter() - t0, float(min_z)
+
+
+def _our_loop(task, sim: BatchSimulation, base: np.ndarray, n_ticks: int,
+              frequency_hz: float) -> tuple[float, float, float]:
+    """Wall time of ``n_ticks`` ticks of controller + pathways + BatchSimulation.step;
+    returns (wall_s, min height, fraction of the wall time spent in controller+pathways)."""
+    n = sim.n_sims
+    modules = [np.zeros_like(base) for _ in range(2)]
+    ctrl = LocomotionController(n, base, modules, morf.STANDING_POSE,
+                                ControllerConfig(frequency_hz=frequency_hz))
+    pathways = task.make_pathways(n)
+    episode = task.episode(n, np.random.default_rng(0))
+    obs = sim.reset()
+    in_ctrl = 0.0
+    clock = time.perf_counter
+    t0 = clock()
+    for _ in range(n_ticks):
+        tc = clock()
+        desired = task.desired_heading(episode, sim.time_s, obs)
+        signals = pathways(obs, desired)
+        commands = ctrl.step(signals, obs.joint_pos)
+        in_ctrl += clock() - tc
+        obs = sim.step(commands)
+    wall = clock() - t0
+    if sim.unstable.any():
+        raise RuntimeError(f"{int(sim.unstable.sum())} simulations became unstable")
+    return wall, float(obs.body_pos[:, 2].min()), in_ctrl / wall
+
+
+def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
+        threads: tuple[int, ...] = (1, 2), frequency_hz: float = 0.3) -> dict:
+    """Measure (a) and (b); returns a dict of the figures (see the module docstring).
+
+    Keys: ``raw_steps_per_s``, ``raw_sim_s_per_s``, ``loop_sim_s_per_s`` (threads ->
+    value), ``ratio_vs_raw`` (threads -> loop / raw), ``ratio_vs_raw_per_thread`` (threads
+    -> loop / (threads * raw)), ``scaling`` (max threads / 1 thread),
+    ``controller_fraction`` (threads -> share of the loop's wall time spent in the
+    controller and pathways, i.e. outside ``BatchSimulation.step``), plus the settings.
+    """
+    task = get_task("walk")
+    model = task.build_model()
+    cfg = SimulationConfig()
+    model.opt.timestep = cfg.physics_timestep_s
+    n_ticks = int(round(duration_s * cfg.control_rate_hz))
+    base = tripod_base_weights()
+    sims = {t: BatchSimulation(model, n_sims, SimulationConfig(n_threads=t)) for t in threads}
+    # warm-up (thread pools, caches)
+    _raw_physics(model, cfg, 30, frequency_hz)
+    for t in threads:
+        _our_loop(task, sims[t], base, 30, frequency_hz)
+    raw_best = np.inf
+    loop_best = dict.fromkeys(threads, np.inf)
+    ctrl_frac = dict.fromkeys(threads, 0.0)
+    raw_min_z = loop_min_z = np.inf
+    for _ in range(repeats):
+        wall, z = _raw_physics(model, cfg, n_ticks, frequency_hz)
+        raw_best, raw_min_z = min(raw_best, wall), min(raw_min_z, z)
+        for t in threads:
+            wall, z, frac = _our_loop(task, sims[t], base, n_ticks, frequency_hz)
+            if wall < loop_best[t]:
+                loop_best[t], ctrl_frac[t] = wall, frac
+            loop_min_z = min(loop_min_z, z)
+    sim_s = n_ticks * cfg.control_period_s
+    raw_sim_s_per_s = sim_s / raw_best
+    loop = {t: n_sims * sim_s / loop_best[t] for t in threads}
+    out = {
+        "n_sims": n_sims,
+        "duration_s": duration_s,
+        "substeps": cfg.substeps,
+        "raw_steps_per_s": n_ticks * cfg.substeps / raw_best,
+        "raw_sim_s_per_s": raw_sim_s_per_s,
+        "loop_sim_s_per_s": loop,
+        "loop_steps_per_s": {t: v / cfg.physics_timestep_s for t, v in loop.items()},
+        "ratio_vs_raw": {t: v / raw_sim_s_per_s for t, v in loop.items()},
+        "ratio_vs_raw_per_thread": {t: v / (t * raw_sim_s_per_s) for t, v in loop.items()},
+        "scaling": loop[max(threads)] / loop[min(threads)] if len(threads) > 1 else 1.0,
+        "controller_fraction": ctrl_frac,
+        "raw_min_height_m": raw_min_z,
+        "loop_min_height_m": loop_min_z,
+    }
+    return out
+
+
+def format_table(r: dict) -> str:
+    lines = [
+        f"bench_sim: MORF walk scene, {r['duration_s']:.1f} s per run, "
+        f"{r['substeps']} substeps per 60 Hz tick",
+        f"{'measurement':<44}{'steps/s':>12}{'sim-s/s':>10}{'vs raw':>9}{'/thread':>9}"
+        f"{'ctrl %':>8}",
+        f"{'(a) raw mj_step, 1 MjData, 1 thread':<44}{r['raw_steps_per_s']:>12.0f}"
+        f"{r['raw_sim_s_per_s']:>10.1f}{1.0:>9.2f}{1.0:>9.2f}{'-':>8}",
+    ]
+    for t, v in r["loop_sim_s_per_s"].items():
+        label = f"(b) BatchSimulation+controller, {r['n_sims']} sims, {t} thr"
+        lines.append(
+            f"{label:<44}{r['loop_steps_per_s'][t]:>12.0f}{v:>10.1f}"
+            f"{r['ratio_vs_raw'][t]:>9.2f}{r['ratio_vs_raw_per_thread'][t]:>9.2f}"
+            f"{100 * r['controller_fraction'][t]:>8.1f}"
+        )
+    lines.append(f"(c) scaling {max(r['loop_sim_s_per_s'])} threads / 1 thread: "
+                 f"{r['scaling']:.2f}x (target >= 1.8x); per-thread ratio target >= 0.8")
+    lines.append(f"    sanity: min body height raw {r['raw_min_height_m']:.3f} m, "
+                 f"loop {r['loop_min_height_m']:.3f} m")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(format_table(run()))

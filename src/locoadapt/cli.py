@@ -1,0 +1,238 @@
+"""``locoadapt`` command line. Bad input gets one clear line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from locoadapt.errors import UserError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2, no usage dump
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    v = _positive_float(text)
+    if v > 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from locoadapt.tasks import TASKS
+
+    p = _Parser(prog="locoadapt", description=(
+        "Adaptive CPG-based locomotion of the MORF hexapod in MuJoCo: CPG-RBF motor patterns "
+        "learned with PI^BB, CPG frequency adapted online by the Dual Integral Learner "
+        "(Thor, Strohmer & Manoonpong 2021)."))
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    d = sub.add_parser("demo", help="combined controller with DIL on the course (shipped weights)")
+    d.add_argument("--out", type=Path, default=Path("runs/demo"))
+    d.add_argument("--video", type=Path, default=None, help="also write an MP4 of the trial")
+    d.add_argument("--seed", type=_non_negative_int, default=0)
+
+    task_names = sorted(n for n in TASKS)
+    lr = sub.add_parser("learn", help="learn a motor pattern with PI^BB (walk, steer, climb)")
+    lr.add_argument("task", choices=task_names, metavar="TASK",
+                    help=f"one of {', '.join(task_names)}")
+    lr.add_argument("--iterations", type=_positive_int, default=100)
+    lr.add_argument("--rollouts", type=_positive_int, default=8)
+    lr.add_argument("--runs", type=_positive_int, default=5)
+    lr.add_argument("--seed", type=_non_negative_int, default=0)
+    lr.add_argument("--threads", type=_non_negative_int, default=0, help="0 = all cores")
+    lr.add_argument("--base", type=str, default=None,
+                    help="weights file/dir of the frozen base (steer, climb); default shipped")
+    lr.add_argument("--out", type=Path, default=None, help="default runs/learn-TASK")
+    lr.add_argument("--resume", action="store_true", help="continue the run in --out")
+    lr.add_argument("--no-eval", action="store_true", help="skip the evaluation afterwards")
+
+    ev = sub.add_parser("evaluate", help="10 seeded rollouts of learned weights, +- modules")
+    ev.add_argument("task", choices=task_names, metavar="TASK")
+    ev.add_argument("--weights", type=str, default=None, help="weights file/dir; default shipped")
+    ev.add_argument("--rollouts", type=_positive_int, default=10)
+    ev.add_argument("--seed", type=_non_negative_int, default=0)
+    ev.add_argument("--threads", type=_non_negative_int, default=0)
+    ev.add_argument("--out", type=Path, default=None)
+
+    co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
+    co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
+    co.add_argument("--frequency", type=_positive_float, default=0.30, help="Hz (fixed mode)")
+    co.add_argument("--trials", type=_positive_int, default=10)
+    co.add_argument("--seed", type=_non_negative_int, default=0)
+    co.add_argument("--weights", type=str, default=None)
+    co.add_argument("--motor-performance", type=_fraction, default=0.7)
+    co.add_argument("--layout", type=Path, default=None, help="course layout JSON file")
+    co.add_argument("--out", type=Path, default=Path("runs/course"))
+    co.add_argument("--video", type=Path, default=None)
+    co.add_argument("--threads", type=_non_negative_int, default=0)
+
+    rp = sub.add_parser("reproduce", help="the whole paper in one command (report.md)")
+    rp.add_argument("--quick", action="store_true", help="small version for CI (< 3 min)")
+    rp.add_argument("--learn", action="store_true", help="relearn the weights first")
+    rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
+    rp.add_argument("--threads", type=_non_negative_int, default=0)
+
+    vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
+    vw.add_argument("task", choices=task_names + ["course"], metavar="TASK")
+    vw.add_argument("--video", type=Path, default=None, help="render an MP4 headless instead")
+    vw.add_argument("--weights", type=str, default=None)
+    vw.add_argument("--frequency", type=_positive_float, default=0.30)
+
+    sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except UserError as err:
+        print(f"locoadapt: error: {err}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    cmd = args.command
+    if cmd == "learn":
+        return _learn(args)
+    if cmd == "evaluate":
+        return _evaluate(args)
+    if cmd == "view":
+        return _view(args)
+    if cmd == "bench":
+        return _bench()
+    if cmd == "course":
+        from locoadapt.experiments.course import course_command
+
+        return course_command(args)
+    if cmd == "reproduce":
+        from locoadapt.experiments.reproduce import reproduce_command
+
+        return reproduce_command(args)
+    if cmd == "demo":
+        from locoadapt.experiments.course import demo_command
+
+        return demo_command(args)
+    raise UserError(f"unknown command {cmd!r}")
+
+
+def _weights(spec: str | None):
+    from locoadapt.learn.weights import load_shipped, load_weights
+
+    return load_shipped() if spec is None else load_weights(spec)
+
+
+def _learn(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from locoadapt.experiments.evaluate import evaluate
+    from locoadapt.experiments.learn import LearnConfig, run_learning
+
+    out = args.out or Path("runs") / f"learn-{args.task}"
+    cfg = LearnConfig(task=args.task, iterations=args.iterations, rollouts=args.rollouts,
+                      runs=args.runs, seed=args.seed, base=args.base)
+    ws = run_learning(cfg, out, threads=args.threads, resume=args.resume)
+    console = Console()
+    console.print(f"weights written to {out / 'weights.json'}")
+    if not args.no_eval:
+        rep = evaluate(args.task, ws, 10, args.seed, out / "evaluation", args.threads)
+        _print_eval(console, rep)
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from locoadapt.experiments.evaluate import evaluate
+
+    rep = evaluate(args.task, _weights(args.weights), args.rollouts, args.seed,
+                   args.out, args.threads)
+    _print_eval(Console(), rep)
+    return 0
+
+
+def _print_eval(console, rep: dict) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"evaluation of {rep['task']} ({rep['n']} seeded rollouts)")
+    cols = [k for k in rep if k == "with" or k.startswith("without_")]
+    table.add_column("metric")
+    for c in cols:
+        table.add_column(c)
+    keys = ["reward", "speed_mps", "tracking_error", "roll", "tilt", "term_slippage",
+            "heading_error_last5s_rad", "on_plate", "fell"]
+    for k in keys:
+        if k not in rep["with"]:
+            continue
+        cells = []
+        for c in cols:
+            v = rep[c][k]
+            cells.append(f"{v['mean']:.3f} +- {v['std']:.3f}" if isinstance(v, dict) else str(v))
+        table.add_row(k, *cells)
+    console.print(table)
+
+
+def _view(args: argparse.Namespace) -> int:
+    weights = None if args.weights is None else _weights(args.weights)
+    if args.video is not None:
+        from locoadapt.sim.render import record_video
+
+        record_video(args.task, args.video, frequency_hz=args.frequency, weights=weights)
+        print(f"video written to {args.video}")
+        return 0
+    from locoadapt.viewer import view
+
+    view(args.task, frequency_hz=args.frequency, weights=weights)
+    return 0
+
+
+def _bench() -> int:
+    import runpy
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "run_all.py"
+    if not script.exists():
+        raise UserError("benchmarks/ not found: run `locoadapt bench` from a source checkout")
+    sys.argv = [str(script)]
+    os.chdir(script.parents[1])
+    runpy.run_path(str(script), run_name="__main__")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,117 @@
+"""Figures of the paper, regenerated from our runs (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from locoadapt.control.cpg import cpg_cycle, hz_to_phi  # noqa: E402
+from locoadapt.control.network import CPGRBFNetwork  # noqa: E402
+from locoadapt.control.rbf import RBFLayer  # noqa: E402
+from locoadapt.robots.morf import constants as morf  # noqa: E402
+
+JOINT_LABELS = {"tc": "TC", "cf": "CF", "ft": "FT"}
+
+
+def leg_pattern(base: np.ndarray, leg: int = 0, n_points: int = 200,
+                frequency_hz: float = 0.30) -> np.ndarray:
+    """(n_points, 3) joint angles (rad, standing pose added) of one leg over one CPG period."""
+    rbf = RBFLayer.from_cpg(frequency_hz=frequency_hz)
+    net = CPGRBFNetwork(rbf, base)
+    cycle = cpg_cycle(float(hz_to_phi(frequency_hz)), n_points)
+    out = net(cycle)[:, leg, :]
+    return out + morf.STANDING_POSE.reshape(morf.N_LEGS, 3)[leg]
+
+
+def reward_curve(ax, rows: list[dict], label: str = "") -> None:
+    runs = sorted({r["run"] for r in rows})
+    its = sorted({r["iteration"] for r in rows})
+    table = np.full((len(runs), len(its)), np.nan)
+    for r in rows:
+        table[runs.index(r["run"]), its.index(r["iteration"])] = r["reward_mean"]
+    m, s = np.nanmean(table, axis=0), np.nanstd(table, axis=0)
+    ax.plot(its, m, label=label or "mean over runs")
+    ax.fill_between(its, m - s, m + s, alpha=0.3)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("reward")
+    ax.grid(alpha=0.3)
+
+
+def learning_figures(out: Path, rows: list[dict], snapshots: dict, cfg) -> list[Path]:
+    """Fig. 2B/E/I (reward per iteration, mean +- std over runs) and, for the base pattern,
+    Fig. 2C (one leg's motor patterns: converged solid, intermediate transparent)."""
+    out = Path(out)
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    reward_curve(ax, rows)
+    ax.set_title(f"PI^BB learning: {cfg.task} ({cfg.runs} runs x {cfg.rollouts} rollouts)")
+    fig.tight_layout()
+    paths.append(out / "reward.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    if cfg.task == "walk" and snapshots:
+        its = sorted(int(k) for k in snapshots)
+        fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+        phase = np.linspace(0, 1, 200)
+        for it in its:
+            base = np.asarray(snapshots[str(it)][0]).reshape(20, 3)
+            pat = leg_pattern(base)
+            final = it == its[-1]
+            for j, ax in enumerate(axes):
+                ax.plot(phase, np.rad2deg(pat[:, j]), color="C0" if final else "C1",
+                        alpha=1.0 if final else 0.25, lw=2 if final else 1,
+                        label=f"iteration {it}" if final or it == its[0] else None)
+        for j, ax in enumerate(axes):
+            ax.set_ylabel(f"{JOINT_LABELS[morf.JOINTS[j]]} (deg)")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        axes[-1].set_xlabel("CPG period (0.30 Hz)")
+        axes[0].set_title("Left front leg, run 0: intermediate (faint) vs converged")
+        fig.tight_layout()
+        paths.append(out / "motor_patterns.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    return paths
+
+
+def with_without_figure(path: Path, time_s: np.ndarray, with_: np.ndarray, without: np.ndarray,
+                        ylabel: str, title: str) -> Path:
+    """Mean +- std over rollouts of one signal with and without a module (Fig. 2F/2J)."""
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for data, label, c in ((without, "without module", "C3"), (with_, "with module", "C0")):
+        m, s = data.mean(axis=0), data.std(axis=0)
+        ax.plot(time_s, m, color=c, label=label)
+        ax.fill_between(time_s, m - s, m + s, color=c, alpha=0.25)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def joint_pattern_figure(path: Path, time_s: np.ndarray, with_: np.ndarray, without: np.ndarray,
+                         title: str) -> Path:
+    """One leg's three joint commands with and without a module (Fig. 2G/2K); arrays
+    (T, 3) rad."""
+    fig, axes = plt.subplots(3, 1, figsize=(6, 5.5), sharex=True)
+    for j, ax in enumerate(axes):
+        ax.plot(time_s, np.rad2deg(without[:, j]), color="C3", label="without module")
+        ax.plot(time_s, np.rad2deg(with_[:, j]), color="C0", label="with module")
+        ax.set_ylabel(f"{JOINT_LABELS[morf.JOINTS[j]]} (deg)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

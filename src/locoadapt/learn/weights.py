@@ -1,0 +1,130 @@
+"""Learned CPG-RBF weights and their versioned JSON file format.
+
+File format (``format: "locoadapt-weights"``, ``version: 1``)::
+
+    {"format": "locoadapt-weights", "version": 1,
+     "robot": "morf", "n_kernels": 20, "joint_types": ["tc", "cf", "ft"],
+     "sigma2": 0.04, "learning_frequency_hz": 0.3,
+     "task": "walk", "seed": 0, "created_by": "locoadapt learn walk ...",
+     "base": [[...3 floats...] x 20],                 # W_b0, rad
+     "modules": {"steer": [[...] x 20], "climb": ...}} # W_b1, W_b2 (absent = zeros)
+
+Loading checks every field and names the file and the field that is wrong.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locoadapt.errors import UserError
+from locoadapt.learn.checkpoint import load_json, save_json_atomic
+from locoadapt.robots.morf import constants as morf
+from locoadapt.tasks.base import MODULES
+
+FORMAT = "locoadapt-weights"
+VERSION = 1
+
+
+@dataclass
+class WeightSet:
+    """Base pattern W_b0 (H, J) and module weights W_bn (H, J) by module name (rad)."""
+
+    base: np.ndarray
+    modules: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def zeros(cls, n_kernels: int = 20, n_joint_types: int = morf.N_JOINT_TYPES) -> WeightSet:
+        return cls(np.zeros((n_kernels, n_joint_types)))
+
+    @property
+    def n_kernels(self) -> int:
+        return self.base.shape[0]
+
+    def module(self, name: str) -> np.ndarray:
+        """W_bn of module ``name`` (zeros if not learned)."""
+        return self.modules.get(name, np.zeros_like(self.base))
+
+    def module_stack(self, enabled: tuple[str, ...] = MODULES) -> list[np.ndarray]:
+        """Module weights in :data:`MODULES` order; disabled modules get zeros."""
+        return [self.module(m) if m in enabled else np.zeros_like(self.base) for m in MODULES]
+
+    def merged(self, other: WeightSet, parts: tuple[str, ...]) -> WeightSet:
+        """A copy with the named parts ("base" and/or module names) taken from ``other``."""
+        out = WeightSet(self.base.copy(), {k: v.copy() for k, v in self.modules.items()},
+                        dict(self.meta))
+        for p in parts:
+            if p == "base":
+                out.base = other.base.copy()
+            else:
+                out.modules[p] = other.module(p).copy()
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT, "version": VERSION, "robot": "morf",
+            "n_kernels": int(self.n_kernels), "joint_types": list(morf.JOINTS),
+            **{k: v for k, v in self.meta.items() if k not in ("format", "version")},
+            "base": self.base.tolist(),
+            "modules": {k: v.tolist() for k, v in self.modules.items()},
+        }
+
+    def save(self, path: Path) -> Path:
+        return save_json_atomic(Path(path), self.to_json())
+
+
+def load_weights(path: Path | str) -> WeightSet:
+    """Read a weights file; :class:`UserError` naming the file and field if it is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "weights.json"
+    d = load_json(path, what="weights")
+
+    def bad(field_: str, expected: str) -> UserError:
+        return UserError(f"weights file {path}: field {field_!r}: expected {expected}")
+
+    if d.get("format") != FORMAT:
+        raise bad("format", f'"{FORMAT}"')
+    if d.get("version") != VERSION:
+        raise bad("version", f"{VERSION} (this locoadapt reads version {VERSION} only)")
+    if d.get("robot") != "morf":
+        raise bad("robot", '"morf"')
+    h = d.get("n_kernels")
+    if not isinstance(h, int) or h < 1:
+        raise bad("n_kernels", "a positive integer")
+    shape = (h, morf.N_JOINT_TYPES)
+
+    def arr(value: Any, name: str) -> np.ndarray:
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise bad(name, f"a {shape[0]} x {shape[1]} list of numbers") from None
+        if a.shape != shape or not np.all(np.isfinite(a)):
+            raise bad(name, f"a {shape[0]} x {shape[1]} list of finite numbers, got shape "
+                            f"{a.shape}")
+        return a
+
+    base = arr(d.get("base"), "base")
+    mods = d.get("modules", {})
+    if not isinstance(mods, dict):
+        raise bad("modules", "an object mapping module names to weights")
+    unknown = set(mods) - set(MODULES)
+    if unknown:
+        raise bad("modules", f"module names among {MODULES}, got {sorted(unknown)}")
+    modules = {k: arr(v, f"modules.{k}") for k, v in mods.items()}
+    meta = {k: v for k, v in d.items() if k not in ("base", "modules")}
+    return WeightSet(base, modules, meta)
+
+
+def shipped_weights_dir() -> Path:
+    """Folder of the weights shipped inside the package."""
+    return Path(__file__).resolve().parent.parent / "weights"
+
+
+def load_shipped() -> WeightSet:
+    """The shipped weights: base + steer + climb merged (``weights/combined.json``)."""
+    return load_weights(shipped_weights_dir() / "combined.json")

@@ -1,0 +1,34 @@
+"""Climbing onto a 0.04 m plate (paper section 3.1.3, eq. 9): 14 s rollouts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from locoadapt.sim.scene import Box
+from locoadapt.tasks.base import Task
+
+CLIMB_WEIGHTS = {"distance": 0.5, "instability": -1.0, "height_error": 0.0, "slippage": -0.5}
+"""Eq. 9: w_d = 0.5, w_gamma = 1, w_xi = 0 (no height term), w_sl = 0.5."""
+
+PLATE_HEIGHT_M = 0.04
+PLATE_EDGE_X_M = 0.45
+"""The plate's front edge, 0.45 m ahead of the body centre (0.25 m ahead of the nose)."""
+PLATE_LENGTH_M = 2.0
+
+
+def plate_box(edge_x_m: float = PLATE_EDGE_X_M, height_m: float = PLATE_HEIGHT_M) -> Box:
+    return Box("plate", (edge_x_m + PLATE_LENGTH_M / 2, 0.0, height_m / 2),
+               (PLATE_LENGTH_M / 2, 1.5, height_m / 2), rgba=(0.55, 0.5, 0.45, 1.0))
+
+
+def on_plate(body_pos: np.ndarray, edge_x_m: float = PLATE_EDGE_X_M,
+             height_m: float = PLATE_HEIGHT_M) -> np.ndarray:
+    """(n,) True when the whole body is over the plate (its rear, 0.2 m behind the centre,
+    past the edge) and carried above the plate (centre higher than plate + 0.06 m).
+    ``body_pos`` (n, 3) final base positions."""
+    return (body_pos[:, 0] - 0.2 > edge_x_m) & (body_pos[:, 2] > height_m + 0.06)
+
+
+def make_climb_task() -> Task:
+    return Task(name="climb", duration_s=14.0, reward_weights=CLIMB_WEIGHTS,
+                boxes=(plate_box(),), uses_modules=("climb",))
