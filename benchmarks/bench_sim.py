@@ -70,6 +70,19 @@ def _raw_physics(model: mujoco.MjModel, cfg: SimulationConfig, n_ticks: int,
     return time.perf_counter() - t0, float(min_z)
 
 
+def _raw_physics_threads(model: mujoco.MjModel, cfg: SimulationConfig, n_ticks: int,
+                         frequency_hz: float, n_threads: int) -> float:
+    """Wall time of ``n_threads`` concurrent :func:`_raw_physics` loops, one MjData per
+    Python thread (``mj_step`` releases the GIL): the raw baseline on ``n_threads``."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(n_threads) as pool:
+        t0 = time.perf_counter()
+        list(pool.map(lambda _: _raw_physics(model, cfg, n_ticks, frequency_hz),
+                      range(n_threads)))
+        return time.perf_counter() - t0
+
+
 def _our_loop(task, sim: BatchSimulation, base: np.ndarray, n_ticks: int,
               frequency_hz: float) -> tuple[float, float, float]:
     """Wall time of ``n_ticks`` ticks of controller + pathways + BatchSimulation.step;
@@ -104,6 +117,9 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
     Keys: ``raw_steps_per_s``, ``raw_sim_s_per_s``, ``loop_sim_s_per_s`` (threads ->
     value), ``ratio_vs_raw`` (threads -> loop / raw), ``ratio_vs_raw_per_thread`` (threads
     -> loop / (threads * raw)), ``scaling`` (max threads / 1 thread),
+    ``raw_threads_sim_s_per_s`` (threads -> raw physics run as that many concurrent
+    single-MjData loops: what the machine gives right now), ``ratio_vs_raw_same_threads``
+    and ``raw_scaling`` (the same for raw physics),
     ``controller_fraction`` (threads -> share of the loop's wall time spent in the
     controller and pathways, i.e. outside ``BatchSimulation.step``), plus the settings.
     """
@@ -119,12 +135,16 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
     for t in threads:
         _our_loop(task, sims[t], base, 30, frequency_hz)
     raw_best = np.inf
+    raw_mt_best = dict.fromkeys([t for t in threads if t > 1], np.inf)
     loop_best = dict.fromkeys(threads, np.inf)
     ctrl_frac = dict.fromkeys(threads, 0.0)
     raw_min_z = loop_min_z = np.inf
     for _ in range(repeats):
         wall, z = _raw_physics(model, cfg, n_ticks, frequency_hz)
         raw_best, raw_min_z = min(raw_best, wall), min(raw_min_z, z)
+        for t in raw_mt_best:
+            raw_mt_best[t] = min(raw_mt_best[t],
+                                 _raw_physics_threads(model, cfg, n_ticks, frequency_hz, t))
         for t in threads:
             wall, z, frac = _our_loop(task, sims[t], base, n_ticks, frequency_hz)
             if wall < loop_best[t]:
@@ -133,6 +153,7 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
     sim_s = n_ticks * cfg.control_period_s
     raw_sim_s_per_s = sim_s / raw_best
     loop = {t: n_sims * sim_s / loop_best[t] for t in threads}
+    raw_mt = {1: raw_sim_s_per_s, **{t: t * sim_s / w for t, w in raw_mt_best.items()}}
     out = {
         "n_sims": n_sims,
         "duration_s": duration_s,
@@ -143,6 +164,9 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
         "loop_steps_per_s": {t: v / cfg.physics_timestep_s for t, v in loop.items()},
         "ratio_vs_raw": {t: v / raw_sim_s_per_s for t, v in loop.items()},
         "ratio_vs_raw_per_thread": {t: v / (t * raw_sim_s_per_s) for t, v in loop.items()},
+        "raw_threads_sim_s_per_s": raw_mt,
+        "ratio_vs_raw_same_threads": {t: v / raw_mt[t] for t, v in loop.items() if t in raw_mt},
+        "raw_scaling": raw_mt[max(raw_mt)] / raw_mt[1],
         "scaling": loop[max(threads)] / loop[min(threads)] if len(threads) > 1 else 1.0,
         "controller_fraction": ctrl_frac,
         "raw_min_height_m": raw_min_z,
@@ -160,6 +184,12 @@ def format_table(r: dict) -> str:
         f"{'(a) raw mj_step, 1 MjData, 1 thread':<44}{r['raw_steps_per_s']:>12.0f}"
         f"{r['raw_sim_s_per_s']:>10.1f}{1.0:>9.2f}{1.0:>9.2f}{'-':>8}",
     ]
+    for t, v in r["raw_threads_sim_s_per_s"].items():
+        if t > 1:
+            label = f"(a) raw mj_step, {t} MjData, {t} threads"
+            lines.append(f"{label:<44}{v / r['raw_sim_s_per_s'] * r['raw_steps_per_s']:>12.0f}"
+                         f"{v:>10.1f}{v / r['raw_sim_s_per_s']:>9.2f}"
+                         f"{v / (t * r['raw_sim_s_per_s']):>9.2f}{'-':>8}")
     for t, v in r["loop_sim_s_per_s"].items():
         label = f"(b) BatchSimulation+controller, {r['n_sims']} sims, {t} thr"
         lines.append(
@@ -167,8 +197,10 @@ def format_table(r: dict) -> str:
             f"{r['ratio_vs_raw'][t]:>9.2f}{r['ratio_vs_raw_per_thread'][t]:>9.2f}"
             f"{100 * r['controller_fraction'][t]:>8.1f}"
         )
+    same = ", ".join(f"{t} thr {x:.2f}" for t, x in r["ratio_vs_raw_same_threads"].items())
+    lines.append(f"(c) our loop / raw physics on the same threads: {same} (target >= 0.8)")
     lines.append(f"(c) scaling {max(r['loop_sim_s_per_s'])} threads / 1 thread: "
-                 f"{r['scaling']:.2f}x (target >= 1.8x); per-thread ratio target >= 0.8")
+                 f"{r['scaling']:.2f}x (target >= 1.8x); raw physics {r['raw_scaling']:.2f}x")
     lines.append(f"    sanity: min body height raw {r['raw_min_height_m']:.3f} m, "
                  f"loop {r['loop_min_height_m']:.3f} m")
     return "\n".join(lines)

@@ -30,6 +30,11 @@ Anti-windup. When ``phi`` is clipped at ``phi_max`` the integral does not take n
 The learner states ``x_f``, ``x_s`` stay bounded anyway (retention < 1), so phi leaves
 the bound as soon as the error changes sign.
 
+Delay line. ``delay_steps`` must match the ticks between a target entering :meth:`step`
+as ``predicted`` and its effect showing in ``measured`` (the tests' synthetic loop: 4
+ticks transport delay + 1 tick lag = 5). After a (re)start the delay line is filled with
+the first prediction; for ``start_delay_steps`` ticks phi stays phi_0.
+
 NaN. A joint whose forward-model or measured value is not finite this tick is counted
 with an absolute error of ``nan_error_rad`` (default 1 rad: large, so the frequency falls)
 and its signal filter holds its last value; no NaN reaches the learner or phi.
@@ -63,8 +68,10 @@ class DILConfig:
       (authors: 0.9).
     - ``error_filter``: low-pass retention on the reduced error. 0.99 (time constant
       ~100 ticks = 1.7 s at 60 Hz) smooths the within-stride ripple of the error and
-      settles in a few seconds; the authors' earlier code used 0.996 (~4 s), which is
-      slower and, with the integral action, oscillates more around the set point.
+      reacts within a few seconds to a sudden rise of the error (a blocked joint, a
+      weaker motor). The authors' earlier code used 0.996 (~4 s); on the synthetic plant
+      of the tests both settle alike (same frequency, within a few seconds), 0.996 with a
+      little less ripple and a slower first reaction.
     - ``phi_min``: lower bound on phi (rad/tick), 0.03 ~ 0.29 Hz at 60 Hz (authors).
     - ``phi_max``: upper bound on phi (rad/tick), 0.5 pi = 15 Hz at 60 Hz: far above any
       gait, it only keeps the SO(2) oscillator in its quasi-periodic range (0, pi).

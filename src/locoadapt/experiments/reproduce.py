@@ -1,0 +1,187 @@
+"""``locoadapt reproduce``: the paper in one command, written up in ``DIR/report.md``.
+
+1. Weights: the shipped ones (default; said so in the report) or, with ``--learn``, learned
+   anew with the paper's protocol (walk, then steer and climb on the frozen base).
+2. The course with the DIL, fixed 0.30 Hz and fixed 1.6 Hz, 10 trials each.
+3. Tables, Fig. 2 (learning curves), Fig. 3 (frequency and error over time), Fig. 4 (six bar
+   charts) and a two-sided Mann-Whitney U test between controllers per metric, next to
+   the orderings the paper reports, each marked as reproduced or not.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from locoadapt.experiments.course import CourseConfig, run_course, summarize, write_outputs
+from locoadapt.learn.weights import WeightSet, load_shipped, load_weights, shipped_weights_dir
+from locoadapt.tasks.course import default_course
+
+CONTROLLERS = (("0.30 Hz", "fixed", 0.30), ("DIL", "dil", 0.30), ("1.60 Hz", "fixed", 1.60))
+
+# (metric, ordering low -> high as the paper reports it, text)
+PAPER_ORDERINGS: tuple[tuple[str, tuple[str, ...], str], ...] = (
+    ("cot", ("DIL", "1.60 Hz", "0.30 Hz"), "CoT lowest with DIL, then 1.6 Hz, highest 0.30 Hz"),
+    ("tracking_error", ("0.30 Hz", "DIL", "1.60 Hz"), "tracking error 0.30 Hz < DIL < 1.6 Hz"),
+    ("heading_error", ("DIL",), "heading error lowest with DIL"),
+    ("roll", ("0.30 Hz", "DIL", "1.60 Hz"), "roll 0.30 Hz < DIL < 1.6 Hz"),
+    ("tilt", ("0.30 Hz", "DIL", "1.60 Hz"), "tilt 0.30 Hz < DIL < 1.6 Hz"),
+    ("slippage", ("0.30 Hz",), "slippage lowest at 0.30 Hz (DIL ~ 1.6 Hz)"),
+)
+
+
+def ordering_holds(summary: dict, metric: str, order: tuple[str, ...]) -> bool:
+    """True when the means follow ``order`` (a single name: that one is the lowest)."""
+    means = {k: summary[k][metric]["mean"] for k in summary}
+    if any(v is None for v in means.values()):
+        return False
+    if len(order) == 1:
+        return min(means, key=means.get) == order[0]
+    vals = [means[k] for k in order]
+    return all(a < b for a, b in zip(vals, vals[1:], strict=False))
+
+
+def pairwise_tests(summary: dict, metric: str) -> dict[str, float]:
+    """Two-sided Mann-Whitney U p-values between each pair of controllers."""
+    out = {}
+    labels = list(summary)
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            x = [v for v in summary[a][metric]["values"] if v is not None]
+            y = [v for v in summary[b][metric]["values"] if v is not None]
+            if len(x) < 2 or len(y) < 2 or (np.ptp(x + y) == 0):
+                out[f"{a} vs {b}"] = float("nan")
+                continue
+            out[f"{a} vs {b}"] = float(stats.mannwhitneyu(x, y, alternative="two-sided").pvalue)
+    return out
+
+
+def learn_all(out: Path, quick: bool, threads: int) -> WeightSet:
+    from locoadapt.experiments.learn import LearnConfig, run_learning
+
+    kw = dict(iterations=3, rollouts=4, runs=1) if quick else {}
+    walk = run_learning(LearnConfig(task="walk", **kw), out / "learn-walk", threads)
+    base_path = str(out / "learn-walk" / "weights.json")
+    steer = run_learning(LearnConfig(task="steer", base=base_path, **kw), out / "learn-steer",
+                         threads)
+    climb = run_learning(LearnConfig(task="climb", base=base_path, **kw), out / "learn-climb",
+                         threads)
+    combined = walk.merged(steer, ("steer",)).merged(climb, ("climb",))
+    combined.meta = {"task": "combined", "created_by": "locoadapt reproduce --learn"}
+    combined.save(out / "weights_combined.json")
+    return combined
+
+
+def reproduce_command(args) -> int:
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if args.learn:
+        weights = learn_all(out, args.quick, args.threads)
+        source = f"learned in this run ({out}/learn-*)"
+        learn_dirs = [out / f"learn-{t}" for t in ("walk", "steer", "climb")]
+    else:
+        weights = load_shipped()
+        source = f"shipped with locoadapt ({shipped_weights_dir()}); pass --learn to relearn"
+        learn_dirs = []
+        print(f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
+    trials = 2 if args.quick else 10
+    layout = default_course()
+    results: dict[str, dict[str, Any]] = {}
+    for label, mode, f in CONTROLLERS:
+        cfg = CourseConfig(controller=mode, frequency_hz=f, trials=trials, seed=0,
+                           threads=args.threads)
+        results[label] = run_course(cfg, weights, layout)
+    write_outputs(out / "course", results, layout)
+    summary = {label: summarize(d) for label, d in results.items()}
+    from locoadapt.experiments.plots_course import fig4_bars
+
+    fig4_bars(out / "fig4.png", summary)
+    fig2 = _learning_figures(out, learn_dirs)
+    report = render_report(summary, source, trials, time.perf_counter() - t0, fig2, args.quick)
+    (out / "report.md").write_text(report)
+    print(f"report written to {out / 'report.md'}")
+    return 0
+
+
+def _learning_figures(out: Path, learn_dirs: list[Path]) -> list[str]:
+    """Fig. 2B/E/I from the learning runs (this run's, or the shipped progress logs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from locoadapt.experiments.plots import reward_curve
+
+    sources = []
+    for task in ("walk", "steer", "climb"):
+        p = next((d / "progress.csv" for d in learn_dirs if d.name == f"learn-{task}"), None)
+        if p is None:
+            p = shipped_weights_dir() / f"{task}_progress.csv"
+        if p.exists():
+            sources.append((task, p))
+    if not sources:
+        return []
+    fig, axes = plt.subplots(1, len(sources), figsize=(4 * len(sources), 3.2))
+    for ax, (task, p) in zip(np.atleast_1d(axes), sources, strict=True):
+        with p.open() as f:
+            rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        reward_curve(ax, rows)
+        ax.set_title(f"{task}")
+    fig.tight_layout()
+    fig.savefig(out / "fig2_learning.png", dpi=120)
+    plt.close(fig)
+    return ["fig2_learning.png"]
+
+
+def _fmt(v: dict) -> str:
+    return "-" if v["mean"] is None else f"{v['mean']:.4g} ± {v['std']:.2g}"
+
+
+def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: list[str],
+                  quick: bool) -> str:
+    labels = list(summary)
+    lines = ["# locoadapt: reproduction of Thor, Strohmer & Manoonpong (2021)", ""]
+    if quick:
+        lines += ["**Quick run** (`--quick`): few trials; numbers are a smoke test, not results.",
+                  ""]
+    lines += [f"- Weights: {source}", f"- Course trials per controller: {trials}",
+              f"- Wall time: {wall_s:.0f} s", "", "## Course results (mean ± std over trials)", "",
+              "| metric | " + " | ".join(labels) + " |",
+              "|---|" + "---|" * len(labels)]
+    for key in ("cot", "tracking_error", "heading_error", "roll", "tilt", "slippage",
+                "stuck_rate", "completed", "time_to_finish_s", "frequency_straight_hz",
+                "mean_speed_mps"):
+        lines.append(f"| {key} | " + " | ".join(_fmt(summary[lab][key]) for lab in labels) + " |")
+    lines += ["", "## The paper's orderings", "",
+              "Two-sided Mann-Whitney U tests (scipy.stats.mannwhitneyu) between controllers.", "",
+              "| paper reports | reproduced | p-values |", "|---|---|---|"]
+    for metric, order, text in PAPER_ORDERINGS:
+        ok = ordering_holds(summary, metric, order)
+        ps = pairwise_tests(summary, metric)
+        pv = "; ".join(f"{k}: {v:.3g}" for k, v in ps.items())
+        lines.append(f"| {text} | {'yes' if ok else '**no**'} | {pv} |")
+    stuck = {lab: summary[lab]["stuck_rate"]["mean"] for lab in labels}
+    ok = (stuck.get("1.60 Hz") or 0) > max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0)
+    lines.append(f"| stuck on steps often at 1.6 Hz, rarely with DIL / 0.30 Hz | "
+                 f"{'yes' if ok else '**no**'} | stuck rates: "
+                 + ", ".join(f"{k}: {v:.2f}" for k, v in stuck.items() if v is not None) + " |")
+    f_dil = summary.get("DIL", {}).get("frequency_straight_hz", {}).get("mean")
+    lines += ["", f"DIL frequency settled on the straight: "
+              f"{'-' if f_dil is None else f'{f_dil:.2f} Hz'} (paper: 1.13 Hz).", "",
+              "## Figures", ""]
+    for name in fig2:
+        lines.append(f"![Fig. 2 learning curves]({name})")
+    lines += ["![Fig. 3 DIL](course/fig3_dil.png)", "![Fig. 4](fig4.png)", ""]
+    lines += ["Raw data: `course/summary.json`, `course/timeseries.csv`.", ""]
+    return "\n".join(lines)
+
+
+__all__ = ["reproduce_command", "render_report", "ordering_holds", "pairwise_tests",
+           "load_weights", "json"]

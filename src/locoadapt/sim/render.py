@@ -1,0 +1,325 @@
+"""Offscreen rendering of a :class:`~locoadapt.sim.simulation.BatchSimulation`: MP4 videos
+and PNG stills, with a tracking camera that follows the robot's base.
+
+Rendering needs an OpenGL context without a display: set ``MUJOCO_GL=egl`` (GPU or Mesa
+EGL) or ``MUJOCO_GL=osmesa`` (software) *before* ``mujoco`` is imported; the Makefile and
+the tests do. MP4 writing needs the optional extra ``locoadapt[video]`` (imageio +
+imageio-ffmpeg). Both problems are reported as one-line :class:`~locoadapt.errors.UserError`.
+
+Typical use::
+
+    sim = BatchSimulation(model, 1)
+    with VideoWriter(sim, "walk.mp4") as video:     # 640x480, 30 fps (every 2nd 60 Hz tick)
+        for _ in range(n_ticks):
+            sim.step(commands)
+            video.capture()                       # renders on every ``every``-th call
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+
+from locoadapt.errors import UserError
+
+if TYPE_CHECKING:
+    from locoadapt.learn.weights import WeightSet
+    from locoadapt.sim.simulation import BatchSimulation
+
+DEFAULT_WIDTH = 640
+DEFAULT_HEIGHT = 480
+DEFAULT_EVERY = 2
+"""Render every 2nd control tick: 30 fps at the 60 Hz control rate."""
+
+CAMERA_DISTANCE_M = 1.1
+CAMERA_ELEVATION_DEG = -25.0
+CAMERA_AZIMUTH_DEG = 135.0
+"""Tracking camera: behind-left of the robot, which walks along +x."""
+
+_GL_HINT = (
+    "set MUJOCO_GL=egl (or MUJOCO_GL=osmesa for software rendering) before starting Python, "
+    "and install the EGL / Mesa libraries (e.g. apt-get install libegl1 libgl1-mesa-dri)"
+)
+
+
+def tracking_camera(
+    model: mujoco.MjModel,
+    body: str = "base",
+    distance_m: float = CAMERA_DISTANCE_M,
+    elevation_deg: float = CAMERA_ELEVATION_DEG,
+    azimuth_deg: float = CAMERA_AZIMUTH_DEG,
+) -> mujoco.MjvCamera:
+    """A free camera of type TRACKING that follows ``body`` at a fixed distance."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    cam.trackbodyid = model.body(body).id
+    cam.distance = distance_m
+    cam.elevation = elevation_deg
+    cam.azimuth = azimuth_deg
+    cam.lookat[:] = 0.0
+    return cam
+
+
+def make_renderer(
+    model: mujoco.MjModel, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT
+) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` of ``width`` x ``height``; :class:`UserError` with the fix if no
+    OpenGL context can be created. Enlarges the model's offscreen buffer when needed."""
+    if width < 1 or height < 1:
+        raise UserError(f"render size must be positive, got {width}x{height}")
+    vis = model.vis.global_
+    if width > vis.offwidth or height > vis.offheight:
+        model = copy.copy(model)
+        model.vis.global_.offwidth = max(width, vis.offwidth)
+        model.vis.global_.offheight = max(height, vis.offheight)
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as err:  # the GL back ends raise various types
+        backend = os.environ.get("MUJOCO_GL") or "unset"
+        raise UserError(
+            f"cannot render (no OpenGL context, MUJOCO_GL={backend}: {err}); {_GL_HINT}"
+        ) from None
+
+
+def _imageio() -> Any:
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary for MP4)
+    except ImportError:
+        raise UserError(
+            "writing MP4 video needs imageio and imageio-ffmpeg: "
+            "install locoadapt[video] (pip install 'locoadapt[video]')"
+        ) from None
+    return imageio
+
+
+class VideoWriter:
+    """Renders one simulation of a batch to an MP4 file (context manager).
+
+    Args:
+        sim: the batch simulation.
+        path: output ``.mp4`` path (parent folders are created).
+        sim_index: which simulation of the batch to film.
+        every: render on every ``every``-th :meth:`capture` call (control tick).
+        width, height: frame size in pixels (even numbers, for H.264).
+        fps: frame rate of the file; default ``control_rate_hz / every`` (real time).
+        camera: a ``mujoco.MjvCamera``; default :func:`tracking_camera` on ``base``.
+        progress: show a ``rich`` progress bar (if ``rich`` is installed).
+        total_frames: expected frame count, for the progress bar.
+    """
+
+    def __init__(
+        self,
+        sim: BatchSimulation,
+        path: Path | str,
+        *,
+        sim_index: int = 0,
+        every: int = DEFAULT_EVERY,
+        width: int = DEFAULT_WIDTH,
+        height: int = DEFAULT_HEIGHT,
+        fps: float | None = None,
+        camera: mujoco.MjvCamera | None = None,
+        progress: bool = False,
+        total_frames: int | None = None,
+    ):
+        if not 0 <= sim_index < sim.n_sims:
+            raise UserError(f"sim_index {sim_index} out of range for {sim.n_sims} simulations")
+        if every < 1:
+            raise UserError(f"every must be >= 1, got {every}")
+        if width % 2 or height % 2:
+            raise UserError(f"video size must be even for H.264, got {width}x{height}")
+        self.sim = sim
+        self.path = Path(path)
+        self.sim_index = sim_index
+        self.every = every
+        self.width, self.height = width, height
+        self.fps = fps if fps is not None else sim.config.control_rate_hz / every
+        self.camera = camera or tracking_camera(sim.model)
+        self.progress = progress
+        self.total_frames = total_frames
+        self.frames = 0
+        self._calls = 0
+        self._renderer: mujoco.Renderer | None = None
+        self._writer: Any = None
+        self._bar: Any = None
+        self._task: Any = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self) -> VideoWriter:
+        imageio = _imageio()
+        self._renderer = make_renderer(self.sim.model, self.width, self.height)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = imageio.get_writer(
+            str(self.path), format="FFMPEG", mode="I", fps=self.fps, codec="libx264",
+            pixelformat="yuv420p", macro_block_size=1, quality=7,
+        )
+        if self.progress:
+            self._start_progress()
+        return self
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
+
+    def __enter__(self) -> VideoWriter:
+        return self.open()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ frames
+    def capture(self) -> bool:
+        """Call once per control tick; renders and writes a frame on every ``every``-th
+        call (the first call included). Returns True if a frame was written."""
+        write = self._calls % self.every == 0
+        self._calls += 1
+        if write:
+            self.write_frame()
+        return write
+
+    def render(self) -> np.ndarray:
+        """The current view of the filmed simulation, (height, width, 3) uint8."""
+        if self._renderer is None:
+            raise RuntimeError("VideoWriter is not open (use it as a context manager)")
+        return render_frame(self._renderer, self.sim.get_data(self.sim_index), self.camera)
+
+    def write_frame(self) -> None:
+        """Render now and append the frame to the file."""
+        if self._writer is None:
+            raise RuntimeError("VideoWriter is not open (use it as a context manager)")
+        self._writer.append_data(self.render())
+        self.frames += 1
+        if self._bar is not None:
+            self._bar.update(self._task, advance=1)
+
+    def _start_progress(self) -> None:
+        try:
+            from rich.progress import Progress
+        except ImportError:
+            return
+        self._bar = Progress(transient=True)
+        self._task = self._bar.add_task(f"rendering {self.path.name}", total=self.total_frames)
+        self._bar.start()
+
+
+def render_frame(
+    renderer: mujoco.Renderer, data: mujoco.MjData, camera: mujoco.MjvCamera
+) -> np.ndarray:
+    """Render ``data`` from ``camera``: a (height, width, 3) uint8 copy."""
+    renderer.update_scene(data, camera=camera)
+    return np.array(renderer.render(), dtype=np.uint8, copy=True)
+
+
+def save_frame_png(
+    sim: BatchSimulation,
+    path: Path | str,
+    sim_index: int = 0,
+    *,
+    width: int = DEFAULT_WIDTH,
+    height: int = DEFAULT_HEIGHT,
+    camera: mujoco.MjvCamera | None = None,
+) -> Path:
+    """Write the current view of simulation ``sim_index`` to a PNG; returns the path."""
+    from matplotlib.image import imsave
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    renderer = make_renderer(sim.model, width, height)
+    try:
+        frame = render_frame(renderer, sim.get_data(sim_index),
+                             camera or tracking_camera(sim.model))
+    finally:
+        renderer.close()
+    imsave(path, frame, format="png")
+    return path
+
+
+def record_video(
+    task_name: str,
+    out_path: Path | str,
+    duration_s: float | None = None,
+    frequency_hz: float = 0.3,
+    weights: WeightSet | None = None,
+    *,
+    width: int = DEFAULT_WIDTH,
+    height: int = DEFAULT_HEIGHT,
+    every: int = DEFAULT_EVERY,
+    seed: int = 0,
+    progress: bool = False,
+) -> Path:
+    """Film one rollout of task ``task_name`` to ``out_path`` (MP4) and return the path.
+
+    Without ``weights`` MORF walks the hand-made tripod pattern
+    (:func:`locoadapt.tasks.patterns.handmade_tripod_commands`) at ``frequency_hz``; with a
+    :class:`~locoadapt.learn.weights.WeightSet` the full
+    :class:`~locoadapt.control.controller.LocomotionController` runs it, with the task's
+    sensory pathways feeding the modules the task uses. ``duration_s`` defaults to the
+    task's rollout length.
+    """
+    from locoadapt.sim.simulation import BatchSimulation
+    from locoadapt.tasks import get_task
+
+    task = get_task(task_name)
+    duration = task.duration_s if duration_s is None else float(duration_s)
+    if duration <= 0:
+        raise UserError(f"duration must be > 0 s, got {duration}")
+    sim = BatchSimulation(task.build_model(), 1)
+    n_ticks = int(round(duration * sim.config.control_rate_hz))
+    policy = make_policy(task, sim, frequency_hz, weights, seed=seed)
+    total = (n_ticks + every) // every
+    with VideoWriter(sim, out_path, width=width, height=height, every=every,
+                     progress=progress, total_frames=total) as video:
+        obs = sim.reset()
+        video.capture()
+        for _ in range(n_ticks):
+            obs = sim.step(policy(obs))
+            video.capture()
+    return Path(out_path)
+
+
+def make_policy(task: Any, sim: BatchSimulation, frequency_hz: float,
+                weights: WeightSet | None, seed: int = 0):
+    """``obs -> (n, 18) commands`` for ``sim``: the hand-made tripod (``weights`` None) or
+    the LocomotionController with ``weights`` and the task's pathways. Call it once per
+    control tick, in order."""
+    from locoadapt.robots.morf import constants as morf
+    from locoadapt.tasks.patterns import handmade_tripod_commands
+
+    n = sim.n_sims
+    if weights is None:
+        def tripod(obs: Any) -> np.ndarray:
+            return handmade_tripod_commands(sim.time_s, frequency_hz, n)
+        return tripod
+
+    from locoadapt.control.controller import ControllerConfig, LocomotionController
+
+    ctrl = LocomotionController(
+        n, weights.base, weights.module_stack(task.uses_modules), morf.STANDING_POSE,
+        ControllerConfig(frequency_hz=frequency_hz, n_kernels=weights.n_kernels),
+    )
+    pathways = task.make_pathways(n)
+    episode = task.episode(n, np.random.default_rng(seed))
+
+    def controller(obs: Any) -> np.ndarray:
+        desired = task.desired_heading(episode, sim.time_s, obs)
+        return ctrl.step(pathways(obs, desired), obs.joint_pos)
+
+    return controller

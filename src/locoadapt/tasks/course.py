@@ -1,0 +1,223 @@
+"""The course of the paper's Figure 3, as one data structure (:class:`CourseLayout`).
+
+A predetermined path of waypoints; zones along the path (by arc length) where the motor
+performance drops; walls and steps as boxes. Variants are JSON files in the same format
+(``CourseLayout.to_json`` / ``from_json``) and need no code changes.
+
+Default layout (metres, robot starts at the origin facing +x):
+
+- 0-6 m: straight start, long enough for the DIL to raise the frequency and settle;
+- 4.5-6 m: a wall 0.35 m to the left of the path (walked past);
+- 6-7.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
+- 7.5 m on: turns (left 90 degrees, then on toward the steps);
+- three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then the finish.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from locoadapt.errors import UserError
+from locoadapt.sim.scene import Box
+
+
+@dataclass(frozen=True)
+class Zone:
+    """Along-path interval ``[start_m, end_m)`` with a name and a motor performance."""
+
+    name: str
+    start_m: float
+    end_m: float
+    motor_performance: float = 1.0
+
+
+@dataclass(frozen=True)
+class CourseLayout:
+    waypoints: tuple[tuple[float, float], ...]
+    sections: tuple[Zone, ...]
+    slow_zones: tuple[Zone, ...]
+    walls: tuple[Box, ...] = ()
+    steps: tuple[Box, ...] = ()
+    step_positions_m: tuple[float, ...] = ()
+    """Arc length of each step's riser along the path (for stuck detection)."""
+    waypoint_radius_m: float = 0.3
+    max_time_s: float = 300.0
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) < 2:
+            raise UserError("course layout: field 'waypoints': expected at least 2 points")
+        if self.max_time_s <= 0:
+            raise UserError("course layout: field 'max_time_s': expected a positive number")
+        for z in self.slow_zones:
+            if not 0 < z.motor_performance <= 1 or z.end_m <= z.start_m:
+                raise UserError(f"course layout: slow zone {z.name!r}: expected 0 < "
+                                f"motor_performance <= 1 and end_m > start_m")
+
+    # --- geometry ----------------------------------------------------------------------
+    @property
+    def points(self) -> np.ndarray:
+        return np.asarray(self.waypoints, dtype=float)
+
+    @property
+    def segment_lengths(self) -> np.ndarray:
+        return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.segment_lengths.sum())
+
+    def progress(self, xy: np.ndarray) -> np.ndarray:
+        """(n,) arc length (m) of the closest point on the path to each (n, 2) position."""
+        p = self.points
+        a, b = p[:-1], p[1:]
+        ab = b - a
+        t = np.einsum("nsk,sk->ns", xy[:, None, :] - a[None], ab) / np.einsum("sk,sk->s", ab, ab)
+        t = np.clip(t, 0.0, 1.0)
+        closest = a[None] + t[..., None] * ab[None]
+        dist = np.linalg.norm(xy[:, None, :] - closest, axis=2)
+        seg = np.argmin(dist, axis=1)
+        start = np.concatenate([[0.0], np.cumsum(self.segment_lengths)])[:-1]
+        return start[seg] + t[np.arange(len(seg)), seg] * self.segment_lengths[seg]
+
+    def motor_performance(self, s: np.ndarray, reduced: float | None = None) -> np.ndarray:
+        """(n,) motor performance at arc lengths ``s``; ``reduced`` overrides the zones'."""
+        perf = np.ones_like(s, dtype=float)
+        for z in self.slow_zones:
+            inside = (s >= z.start_m) & (s < z.end_m)
+            perf[inside] = z.motor_performance if reduced is None else reduced
+        return perf
+
+    def section_index(self, s: np.ndarray) -> np.ndarray:
+        """(n,) index into :attr:`sections` at arc lengths ``s`` (the last one past its end)."""
+        idx = np.zeros(np.shape(s), dtype=int)
+        for i, z in enumerate(self.sections):
+            idx[np.asarray(s) >= z.start_m] = i
+        return idx
+
+    def boxes(self) -> tuple[Box, ...]:
+        return tuple(self.walls) + tuple(self.steps)
+
+    # --- files -------------------------------------------------------------------------
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["format"] = "locoadapt-course"
+        d["version"] = 1
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict, source: str = "course layout") -> CourseLayout:
+        if d.get("format") != "locoadapt-course" or d.get("version") != 1:
+            raise UserError(f"{source}: fields 'format'/'version': expected "
+                            f"\"locoadapt-course\" / 1")
+        try:
+            return cls(
+                waypoints=tuple(tuple(map(float, p)) for p in d["waypoints"]),
+                sections=tuple(Zone(**z) for z in d["sections"]),
+                slow_zones=tuple(Zone(**z) for z in d.get("slow_zones", [])),
+                walls=tuple(_box(b) for b in d.get("walls", [])),
+                steps=tuple(_box(b) for b in d.get("steps", [])),
+                step_positions_m=tuple(map(float, d.get("step_positions_m", []))),
+                waypoint_radius_m=float(d.get("waypoint_radius_m", 0.3)),
+                max_time_s=float(d.get("max_time_s", 300.0)),
+            )
+        except KeyError as err:
+            raise UserError(f"{source}: missing field {err.args[0]!r}") from None
+        except (TypeError, ValueError) as err:
+            raise UserError(f"{source}: malformed field ({err})") from None
+
+    @classmethod
+    def load(cls, path: Path) -> CourseLayout:
+        from locoadapt.learn.checkpoint import load_json
+
+        return cls.from_json(load_json(Path(path), what="course layout"), f"course layout {path}")
+
+    def with_slow_performance(self, performance: float) -> CourseLayout:
+        return replace(self, slow_zones=tuple(replace(z, motor_performance=performance)
+                                              for z in self.slow_zones))
+
+    def with_step_height(self, height_m: float) -> CourseLayout:
+        return replace(self, steps=_steps(self._step_start_xy(), height_m))
+
+    def _step_start_xy(self) -> tuple[float, float]:
+        first = self.steps[0]
+        return (first.pos[0], first.pos[1] - first.half_size[1])
+
+
+def _box(d: dict) -> Box:
+    return Box(name=d["name"], pos=tuple(d["pos"]), half_size=tuple(d["half_size"]),
+               yaw_rad=float(d.get("yaw_rad", 0.0)), rgba=tuple(d.get("rgba", (0.6,) * 3 + (1,))))
+
+
+STEP_TREAD_M = 0.6
+STEP_WIDTH_M = 1.6
+
+
+def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
+           top_length_m: float = 2.0) -> tuple[Box, ...]:
+    """``n`` stacked steps rising along +y from ``start_xy`` (x centre, y of the first riser)."""
+    x, y0 = start_xy
+    out = []
+    for i in range(n):
+        y_start = y0 + i * STEP_TREAD_M
+        y_end = y0 + (n - 1) * STEP_TREAD_M + top_length_m
+        h = height_m * (i + 1)
+        out.append(Box(f"step{i}", (x, (y_start + y_end) / 2, h / 2),
+                       (STEP_WIDTH_M / 2, (y_end - y_start) / 2, h / 2),
+                       rgba=(0.55 - 0.05 * i, 0.5, 0.45, 1.0)))
+    return tuple(out)
+
+
+def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -> CourseLayout:
+    """The default course (see the module docstring)."""
+    turn_x = 7.5
+    waypoints = ((0.0, 0.0), (turn_x, 0.0), (turn_x + 0.7, 0.7), (turn_x + 0.7, 2.2),
+                 (turn_x + 0.7, 5.2))
+    lengths = np.linalg.norm(np.diff(np.asarray(waypoints), axis=0), axis=1)
+    s_turn_end = float(lengths[:2].sum())
+    riser_y = 3.0
+    s_first_riser = s_turn_end + (riser_y - 0.7)
+    steps = _steps((turn_x + 0.7, riser_y), step_height_m)
+    return CourseLayout(
+        waypoints=waypoints,
+        sections=(Zone("straight", 0.0, 4.5), Zone("wall", 4.5, 6.0),
+                  Zone("slow motors", 6.0, 7.5), Zone("turn", 7.5, s_turn_end),
+                  Zone("approach", s_turn_end, s_first_riser - 0.3),
+                  Zone("steps", s_first_riser - 0.3, s_first_riser + 2 * STEP_TREAD_M + 0.6),
+                  Zone("finish", s_first_riser + 2 * STEP_TREAD_M + 0.6, 1e9)),
+        slow_zones=(Zone("slow motors", 6.0, 7.5, slow_performance),),
+        walls=(Box("wall", (5.25, 0.45, 0.15), (0.75, 0.05, 0.15), rgba=(0.7, 0.7, 0.75, 1.0)),),
+        steps=steps,
+        step_positions_m=tuple(s_first_riser + i * STEP_TREAD_M for i in range(3)),
+    )
+
+
+@dataclass
+class WaypointFollower:
+    """Desired heading toward the current waypoint; advances within ``radius_m``."""
+
+    layout: CourseLayout
+    n_sims: int
+    index: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.index = np.ones(self.n_sims, dtype=int)
+
+    def __call__(self, xy: np.ndarray) -> np.ndarray:
+        p = self.layout.points
+        last = len(p) - 1
+        while True:
+            near = np.linalg.norm(xy - p[self.index], axis=1) < self.layout.waypoint_radius_m
+            move = near & (self.index < last)
+            if not move.any():
+                break
+            self.index[move] += 1
+        d = p[self.index] - xy
+        return np.arctan2(d[:, 1], d[:, 0])
+
+
+def layout_file_text(layout: CourseLayout) -> str:
+    return json.dumps(layout.to_json(), indent=2)

@@ -1,0 +1,104 @@
+"""Learning pipeline: a short seeded run improves and is deterministic; resume equals an
+uninterrupted run; weights files are validated."""
+
+import json
+
+import numpy as np
+import pytest
+
+from locoadapt.cli import main
+from locoadapt.errors import UserError
+from locoadapt.experiments.learn import Learner, LearnConfig
+from locoadapt.learn.weights import WeightSet, load_weights
+
+
+def short_run(tmp_path, name, iterations, cfg=None):
+    cfg = cfg or LearnConfig(task="walk", iterations=iterations, rollouts=8, runs=1, seed=3)
+    learner = Learner(cfg, tmp_path / name, threads=1)
+    while learner.iteration < iterations:
+        learner.step()
+    return learner
+
+
+def test_short_learning_improves_and_is_deterministic(tmp_path):
+    a = short_run(tmp_path, "a", 8)
+    b = short_run(tmp_path, "b", 8)
+    ra = [r["reward_mean"] for r in a.rows]
+    assert ra == [r["reward_mean"] for r in b.rows]          # same seed, same result
+    assert np.mean(ra[-3:]) > np.mean(ra[:2]) + 0.05          # it learns to move forward
+    assert np.array_equal(a.opts[0].mean, b.opts[0].mean)
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    cfg = LearnConfig(task="walk", iterations=3, rollouts=4, runs=2, seed=1)
+    full = short_run(tmp_path, "full", 3, cfg)
+    w_full = full.finish()
+    part = Learner(cfg, tmp_path / "part", threads=1)
+    part.step()
+    part.step()
+    del part                                                  # "killed" after iteration 2
+    with pytest.raises(UserError, match="--resume"):
+        Learner(cfg, tmp_path / "part", threads=1)
+    resumed = Learner(cfg, tmp_path / "part", threads=1, resume=True)
+    assert resumed.iteration == 2
+    resumed.step()
+    w_res = resumed.finish()
+    assert np.array_equal(w_full.base, w_res.base)
+    assert (tmp_path / "part" / "progress.csv").read_text() == \
+        (tmp_path / "full" / "progress.csv").read_text()
+
+
+def test_resume_with_other_settings_is_refused(tmp_path):
+    cfg = LearnConfig(task="walk", iterations=2, rollouts=4, runs=1, seed=1)
+    Learner(cfg, tmp_path / "x", threads=1).step()
+    other = LearnConfig(task="walk", iterations=2, rollouts=4, runs=1, seed=2)
+    with pytest.raises(UserError, match="seed"):
+        Learner(other, tmp_path / "x", threads=1, resume=True)
+
+
+def test_weights_roundtrip_and_bad_files(tmp_path):
+    ws = WeightSet(np.arange(60.0).reshape(20, 3) / 100, {"steer": np.ones((20, 3))})
+    ws.save(tmp_path / "w.json")
+    back = load_weights(tmp_path / "w.json")
+    assert np.array_equal(back.base, ws.base) and np.all(back.module("steer") == 1)
+    assert np.all(back.module("climb") == 0)
+    d = json.loads((tmp_path / "w.json").read_text())
+    cases = {
+        "version": ({**d, "version": 9}, "version"),
+        "shape": ({**d, "base": [[0.0] * 3] * 19}, "base"),
+        "module": ({**d, "modules": {"fly": d["base"]}}, "modules"),
+        "format": ({**d, "format": "x"}, "format"),
+    }
+    for name, (content, field) in cases.items():
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps(content))
+        with pytest.raises(UserError, match=field):
+            load_weights(p)
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(UserError, match="broken.json"):
+        load_weights(tmp_path / "broken.json")
+    with pytest.raises(UserError, match="missing.json"):
+        load_weights(tmp_path / "missing.json")
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["learn", "walk", "--iterations", "0"], "--iterations"),
+    (["learn", "walk", "--rollouts", "-3"], "--rollouts"),
+    (["learn", "fly"], "invalid choice"),
+    (["course", "--motor-performance", "1.5"], "--motor-performance"),
+    (["nosuchcommand"], "invalid choice"),
+])
+def test_cli_bad_options_one_line_exit_2(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
+
+
+def test_cli_bad_weights_file_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "w.json"
+    bad.write_text("[1, 2]")
+    assert main(["evaluate", "walk", "--weights", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "w.json" in err and len(err.splitlines()) == 1
