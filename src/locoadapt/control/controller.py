@@ -57,6 +57,8 @@ class LocomotionController:
         standing_pose: ``(L*J,)`` joint angles (rad) the network's offsets are added to.
         config: :class:`ControllerConfig`.
         leg_phase: ``(L,)`` +1/-1 tripod phases (default: MORF's).
+        joint_limits: ``(lower, upper)`` arrays ``(L*J,)`` (rad) the commands are clipped
+            to (the servos' position limits), or None.
     """
 
     def __init__(
@@ -67,6 +69,7 @@ class LocomotionController:
         standing_pose: np.ndarray,
         config: ControllerConfig | None = None,
         leg_phase: np.ndarray | None = None,
+        joint_limits: tuple[np.ndarray, np.ndarray] | None = None,
     ):
         self.config = cfg = config or ControllerConfig()
         self.n_sims = n_sims
@@ -83,6 +86,7 @@ class LocomotionController:
             DualIntegralLearner(n_sims, self._phi0, cfg.dil) if cfg.adapt_frequency else None
         )
         self.commands = np.tile(self.standing_pose, (n_sims, 1))
+        self.joint_limits = joint_limits
 
     @property
     def n_modules(self) -> int:
@@ -115,5 +119,8 @@ class LocomotionController:
             self.cpg.phi = self.dil.step(self.commands, joint_pos)
         o = self.cpg.step()
         offsets = self.network(o, signals)
-        self.commands = self.standing_pose + offsets.reshape(self.n_sims, -1)
-        return self.commands
+        commands = self.standing_pose + offsets.reshape(self.n_sims, -1)
+        if self.joint_limits is not None:
+            np.clip(commands, self.joint_limits[0], self.joint_limits[1], out=commands)
+        self.commands = commands
+        return commands

@@ -78,6 +78,10 @@ class DILConfig:
     - ``start_delay_steps``: ticks after a (re)start during which phi stays phi_0 and the
       learner does not update (the filters and the delay line do).
     - ``error_reduction``: ``"mean"`` or ``"sum"`` over joints (see ``beta``).
+    - ``error_gain``: multiplies the reduced error before filtering: the unit of the error
+      against ``beta`` (1.0 = plain mean / sum). A robot calibration, not a learner gain:
+      see :data:`locoadapt.experiments.course.MORF_DIL` for MORF's value and how it was
+      chosen.
     - ``nan_error_rad``: absolute error counted for a non-finite joint value (rad).
     - ``control_rate_hz``: tick rate (Hz), for :attr:`DualIntegralLearner.frequency_hz`.
     """
@@ -96,6 +100,7 @@ class DILConfig:
     phi_max: float = 0.5 * math.pi
     start_delay_steps: int = 10
     error_reduction: Literal["mean", "sum"] = "mean"
+    error_gain: float = 1.0
     nan_error_rad: float = 1.0
     control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
 
@@ -132,6 +137,8 @@ class DILConfig:
             raise bad("phi_min", "phi_min > 0 rad/tick")
         if not self.phi_min < self.phi_max < math.pi:
             raise bad("phi_max", f"phi_min (= {self.phi_min}) < phi_max < pi rad/tick")
+        if not (self.error_gain > 0 and math.isfinite(self.error_gain)):
+            raise bad("error_gain", "a finite number > 0")
         if self.error_reduction not in ("mean", "sum"):
             raise bad("error_reduction", "'mean' or 'sum'")
         if not (math.isfinite(self.nan_error_rad) and self.nan_error_rad >= 0.0):
@@ -230,7 +237,7 @@ class DualIntegralLearner:
         self._tmp = np.empty((self.n_sims, n_joints))
         self._raw = np.zeros(self.n_sims)
         scale = 1.0 / n_joints if self.config.error_reduction == "mean" else 1.0
-        self._w_reduce = np.full(n_joints, scale)
+        self._w_reduce = np.full(n_joints, scale * self.config.error_gain)
 
     # --- read-only views of the state ------------------------------------------------
     @property

@@ -17,8 +17,10 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
-from locoadapt.control.controller import ControllerConfig, LocomotionController
+from locoadapt.control.controller import ControllerConfig
+from locoadapt.control.dil import DILConfig
 from locoadapt.learn.checkpoint import save_json_atomic
+from locoadapt.learn.rollout import morf_controller
 from locoadapt.learn.weights import WeightSet, load_shipped, load_weights
 from locoadapt.robots.morf import MJCF_PATH
 from locoadapt.robots.morf import constants as morf
@@ -31,6 +33,12 @@ YAW_NOISE_RAD = 0.01
 """Std of the IMU heading noise per tick (rad)."""
 JOINT_NOISE_RAD = 0.0015
 """Std of the joint position read-out noise (rad; about one XM430 encoder count x 1)."""
+
+
+MORF_DIL = DILConfig(delay_steps=4)
+"""The DIL on MORF. ``delay_steps`` = 4: the system delay Delta_S measured on the simulated
+robot (1 tick of command latency + about 3 ticks of servo lag; the delay that minimises
+the forward-model error of the learned gait at 0.30 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -55,9 +63,10 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     model = build_model(MJCF_PATH, layout.boxes())
     sim = BatchSimulation(model, n, SimulationConfig(n_threads=cfg.threads))
     base = weights.base
-    ctrl = LocomotionController(
-        n, base, weights.module_stack(MODULES), morf.STANDING_POSE,
-        ControllerConfig(frequency_hz=cfg.frequency_hz, adapt_frequency=cfg.controller == "dil"),
+    ctrl = morf_controller(
+        n, base, weights.module_stack(MODULES),
+        ControllerConfig(frequency_hz=cfg.frequency_hz, adapt_frequency=cfg.controller == "dil",
+                         dil=MORF_DIL),
     )
     pathways = Pathways(n, MODULES)
     follower = WaypointFollower(layout, n)

@@ -98,6 +98,13 @@ class MujocoBatchEngine:
                             self.controller, rng, record=record)
 
 
+def morf_controller(n: int, base: np.ndarray, modules: list[np.ndarray],
+                    config: ControllerConfig) -> LocomotionController:
+    """The locomotion controller wired to MORF: standing pose and servo position limits."""
+    return LocomotionController(n, base, modules, morf.STANDING_POSE, config,
+                                joint_limits=(morf.JOINT_LOWER_RAD, morf.JOINT_UPPER_RAD))
+
+
 def run_rollouts(
     task: Task,
     sim: BatchSimulation,
@@ -112,7 +119,7 @@ def run_rollouts(
     """Run one rollout of ``task`` per simulation of ``sim`` and score it."""
     n = sim.n_sims
     episode = episode or task.episode(n, rng)
-    ctrl = LocomotionController(n, base, modules, morf.STANDING_POSE, controller_config)
+    ctrl = morf_controller(n, base, modules, controller_config)
     pathways = task.make_pathways(n)
     rec = Recorder(task.n_ticks)
     obs = sim.reset()

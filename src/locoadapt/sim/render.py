@@ -309,10 +309,11 @@ def make_policy(task: Any, sim: BatchSimulation, frequency_hz: float,
             return handmade_tripod_commands(sim.time_s, frequency_hz, n)
         return tripod
 
-    from locoadapt.control.controller import ControllerConfig, LocomotionController
+    from locoadapt.control.controller import ControllerConfig
+    from locoadapt.learn.rollout import morf_controller
 
-    ctrl = LocomotionController(
-        n, weights.base, weights.module_stack(task.uses_modules), morf.STANDING_POSE,
+    ctrl = morf_controller(
+        n, weights.base, weights.module_stack(task.uses_modules),
         ControllerConfig(frequency_hz=frequency_hz, n_kernels=weights.n_kernels),
     )
     pathways = task.make_pathways(n)

@@ -55,7 +55,8 @@ def build_model(
     )
     mat = spec.add_material(name="grid", texrepeat=[8, 8])
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
-    world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_light(pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                    castshadow=False)
     world.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[floor_half_size_m, floor_half_size_m, 0.1], contype=2, conaffinity=1,

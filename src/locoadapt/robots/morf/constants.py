@@ -91,10 +91,30 @@ gravity_mps2 = 9.82
 # --- joint limits (rad), per joint type, in this project's sign conventions ----------
 _deg = math.pi / 180.0
 JOINT_RANGE_RAD: dict[str, tuple[float, float]] = {
-    "tc": (-40 * _deg, 40 * _deg),
+    "tc": (-60 * _deg, 60 * _deg),
     "cf": (-60 * _deg, 110 * _deg),
     "ft": (-170 * _deg, 10 * _deg),
 }
+"""Per joint type; TC is narrowed per leg position by :data:`TC_RANGE_RAD`."""
+
+TC_RANGE_RAD: dict[str, tuple[float, float]] = {
+    "f": (-25 * _deg, 60 * _deg),
+    "m": (-25 * _deg, 25 * _deg),
+    "h": (-60 * _deg, 25 * _deg),
+}
+"""TC range by leg position (front / middle / hind), after the authors' simulation: front
+legs reach far forward, hind legs far back, middle legs +-22..25 degrees."""
+
+
+def joint_range_rad(leg: str, joint: str) -> tuple[float, float]:
+    """(lower, upper) range (rad) of ``joint`` on ``leg``."""
+    return TC_RANGE_RAD[leg[1]] if joint == "tc" else JOINT_RANGE_RAD[joint]
+
+
+JOINT_LOWER_RAD = np.array([joint_range_rad(leg, j)[0] for leg in LEGS for j in JOINTS])
+JOINT_UPPER_RAD = np.array([joint_range_rad(leg, j)[1] for leg in LEGS for j in JOINTS])
+"""(18,) joint limits, leg-major. The servos' position limits: commands are clipped to
+them (as the Dynamixel firmware does with its min/max position limits)."""
 
 # --- standing pose (rad): the zero of the CPG-RBF pattern ------------------------------
 STANDING_POSE_RAD: dict[str, float] = {"tc": 0.0, "cf": 0.35, "ft": -1.75}

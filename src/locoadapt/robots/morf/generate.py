@@ -28,7 +28,7 @@ def leg_xml(leg: str) -> str:
     tip = c.tibia_length_m
     return f"""
     <body name="{leg}_coxa" pos="{_f(x, y, 0.0)}" childclass="{cls}">
-      <joint name="{leg}_tc" class="{cls}_tc"/>
+      <joint name="{leg}_tc" class="{cls}_tc" range="{_f(*c.joint_range_rad(leg, "tc"))}"/>
       <geom name="{leg}_coxa" class="link" fromto="0 0 0 {_f(0, side * c.coxa_length_m, 0)}"
             mass="{c.coxa_mass_kg}"/>
       <body name="{leg}_femur" pos="{_f(0, side * c.coxa_length_m, 0)}">

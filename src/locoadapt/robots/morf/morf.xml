@@ -26,12 +26,12 @@
       <site type="sphere" size="0.011" group="4"/>
     </default>
     <default class="left">
-      <default class="left_tc"><joint axis="0 0 -1" range="-0.698132 0.698132"/></default>
+      <default class="left_tc"><joint axis="0 0 -1" range="-1.0472 1.0472"/></default>
       <default class="left_cf"><joint axis="1 0 0" range="-1.0472 1.91986"/></default>
       <default class="left_ft"><joint axis="1 0 0" range="-2.96706 0.174533"/></default>
     </default>
     <default class="right">
-      <default class="right_tc"><joint axis="0 0 1" range="-0.698132 0.698132"/></default>
+      <default class="right_tc"><joint axis="0 0 1" range="-1.0472 1.0472"/></default>
       <default class="right_cf"><joint axis="-1 0 0" range="-1.0472 1.91986"/></default>
       <default class="right_ft"><joint axis="-1 0 0" range="-2.96706 0.174533"/></default>
     </default>
@@ -50,7 +50,7 @@
             zaxis="1 0 -0.364" size="0.006" rgba="1 0 0 1"/>
 
     <body name="lf_coxa" pos="0.157 0.063 0" childclass="left">
-      <joint name="lf_tc" class="left_tc"/>
+      <joint name="lf_tc" class="left_tc" range="-0.436332 1.0472"/>
       <geom name="lf_coxa" class="link" fromto="0 0 0 0 0.043 0"
             mass="0.09"/>
       <body name="lf_femur" pos="0 0.043 0">
@@ -67,7 +67,7 @@
       </body>
     </body>
     <body name="lm_coxa" pos="0.013 0.063 0" childclass="left">
-      <joint name="lm_tc" class="left_tc"/>
+      <joint name="lm_tc" class="left_tc" range="-0.436332 0.436332"/>
       <geom name="lm_coxa" class="link" fromto="0 0 0 0 0.043 0"
             mass="0.09"/>
       <body name="lm_femur" pos="0 0.043 0">
@@ -84,7 +84,7 @@
       </body>
     </body>
     <body name="lh_coxa" pos="-0.131 0.063 0" childclass="left">
-      <joint name="lh_tc" class="left_tc"/>
+      <joint name="lh_tc" class="left_tc" range="-1.0472 0.436332"/>
       <geom name="lh_coxa" class="link" fromto="0 0 0 0 0.043 0"
             mass="0.09"/>
       <body name="lh_femur" pos="0 0.043 0">
@@ -101,7 +101,7 @@
       </body>
     </body>
     <body name="rf_coxa" pos="0.157 -0.063 0" childclass="right">
-      <joint name="rf_tc" class="right_tc"/>
+      <joint name="rf_tc" class="right_tc" range="-0.436332 1.0472"/>
       <geom name="rf_coxa" class="link" fromto="0 0 0 0 -0.043 0"
             mass="0.09"/>
       <body name="rf_femur" pos="0 -0.043 0">
@@ -118,7 +118,7 @@
       </body>
     </body>
     <body name="rm_coxa" pos="0.013 -0.063 0" childclass="right">
-      <joint name="rm_tc" class="right_tc"/>
+      <joint name="rm_tc" class="right_tc" range="-0.436332 0.436332"/>
       <geom name="rm_coxa" class="link" fromto="0 0 0 0 -0.043 0"
             mass="0.09"/>
       <body name="rm_femur" pos="0 -0.043 0">
@@ -135,7 +135,7 @@
       </body>
     </body>
     <body name="rh_coxa" pos="-0.131 -0.063 0" childclass="right">
-      <joint name="rh_tc" class="right_tc"/>
+      <joint name="rh_tc" class="right_tc" range="-1.0472 0.436332"/>
       <geom name="rh_coxa" class="link" fromto="0 0 0 0 -0.043 0"
             mass="0.09"/>
       <body name="rh_femur" pos="0 -0.043 0">
