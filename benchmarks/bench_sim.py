@@ -33,12 +33,10 @@ from locoadapt.tasks.patterns import handmade_tripod_commands, handmade_tripod_o
 
 def tripod_base_weights(frequency_hz: float = morf.learning_frequency_hz) -> np.ndarray:
     """(H, J) base weights reproducing the hand-made tripod (leg 0, phase +1) on the
-    CPG cycle; small random weights if the fitting helper is unavailable."""
-    try:
-        from locoadapt.control.network import fit_pattern_weights
-        from locoadapt.control.rbf import RBFLayer
-    except ImportError:
-        return np.random.default_rng(0).normal(0.0, 0.1, (20, morf.N_JOINT_TYPES))
+    CPG cycle."""
+    from locoadapt.control.network import fit_pattern_weights
+    from locoadapt.control.rbf import RBFLayer
+
     return fit_pattern_weights(
         RBFLayer.from_cpg(),
         lambda theta: handmade_tripod_offsets(theta)[:, 0, :],

@@ -8,7 +8,7 @@ import pytest
 
 from locoadapt.cli import main
 from locoadapt.errors import UserError
-from locoadapt.experiments.learn import Learner, LearnConfig
+from locoadapt.experiments.learn import LearnConfig, Learner
 from locoadapt.learn.weights import WeightSet, load_weights
 
 

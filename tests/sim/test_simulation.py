@@ -78,7 +78,7 @@ def test_unstable_simulation_is_isolated(model):
 
 def test_sensors_shapes_and_flat_ground_values(model):
     sim = BatchSimulation(model, 2, SimulationConfig(n_threads=1, release_time_s=0.2))
-    for k in range(40):
+    for _k in range(40):
         obs = sim.step(np.tile(c.STANDING_POSE, (2, 1)))
     assert obs.joint_pos.shape == (2, 18) and obs.joint_torque.shape == (2, 18)
     assert obs.foot_contact.shape == (2, 6) and obs.foot_contact.all()

@@ -35,10 +35,19 @@ JOINT_NOISE_RAD = 0.0015
 """Std of the joint position read-out noise (rad; about one XM430 encoder count x 1)."""
 
 
-MORF_DIL = DILConfig(delay_steps=4)
-"""The DIL on MORF. ``delay_steps`` = 4: the system delay Delta_S measured on the simulated
-robot (1 tick of command latency + about 3 ticks of servo lag; the delay that minimises
-the forward-model error of the learned gait at 0.30 Hz)."""
+MORF_DIL = DILConfig(delay_steps=4, error_gain=0.25)
+"""The DIL on MORF: the paper's gains and beta = 0.02, plus two measured calibrations.
+
+- ``delay_steps`` = 4: the system delay Delta_S of the simulated robot (1 tick of command
+  latency + about 3 ticks of servo lag): the delay that minimises the forward-model error
+  of the learned gait at 0.30 Hz.
+- ``error_gain`` = 0.25 (error = mean over the 18 joints / 4 = sum / 72): the unit of the
+  error against beta. The paper's robot tracked its pattern almost perfectly at 0.30 Hz;
+  ours, with the XM430's stall-limited P controller under the body's weight, already has a
+  mean per-joint error of about 0.04 rad at 0.30 Hz (load droop, not lag), above beta for a
+  plain mean. With 0.25 the DIL on the straight settles near the paper's 1.1 Hz
+  (``python -m locoadapt.experiments.calibrate_dil`` measures it; FACTS.md section 3).
+"""
 
 
 @dataclass(frozen=True)

@@ -300,7 +300,6 @@ def make_policy(task: Any, sim: BatchSimulation, frequency_hz: float,
     """``obs -> (n, 18) commands`` for ``sim``: the hand-made tripod (``weights`` None) or
     the LocomotionController with ``weights`` and the task's pathways. Call it once per
     control tick, in order."""
-    from locoadapt.robots.morf import constants as morf
     from locoadapt.tasks.patterns import handmade_tripod_commands
 
     n = sim.n_sims

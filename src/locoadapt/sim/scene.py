@@ -50,7 +50,8 @@ def build_model(
     spec = mujoco.MjSpec.from_file(str(robot_mjcf))
     world = spec.worldbody
     tex = spec.add_texture(
-        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
         rgb1=[0.32, 0.34, 0.36], rgb2=[0.42, 0.44, 0.46], width=256, height=256,
     )
     mat = spec.add_material(name="grid", texrepeat=[8, 8])

@@ -75,7 +75,8 @@ class BatchSimulation:
     """``n_sims`` lock-stepped simulations of one compiled scene.
 
     Args:
-        model: the compiled scene (robot + world), e.g. from :func:`locoadapt.sim.scene.build_model`.
+        model: the compiled scene (robot + world), e.g. from
+            :func:`locoadapt.sim.scene.build_model`.
         n_sims: number of simulations.
         config: loop timing.
         robot: the robot's constants module (joint names, standing pose, sensors).

@@ -6,10 +6,11 @@ performance drops; walls and steps as boxes. Variants are JSON files in the same
 
 Default layout (metres, robot starts at the origin facing +x):
 
-- 0-6 m: straight start, long enough for the DIL to raise the frequency and settle;
-- 4.5-6 m: a wall 0.35 m to the left of the path (walked past);
-- 6-7.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
-- 7.5 m on: turns (left 90 degrees, then on toward the steps);
+- 0-20 m: straight start, long enough for the DIL to raise the frequency close to where
+  it settles (the beta-driven rise from 0.30 Hz takes 60-150 s on MORF);
+- 18.5-20 m: a wall 0.55 m to the left of the path (walked past);
+- 20-21.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
+- 21.5 m on: turns (left 90 degrees, then on toward the steps);
 - three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then the finish.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +47,7 @@ class CourseLayout:
     step_positions_m: tuple[float, ...] = ()
     """Arc length of each step's riser along the path (for stuck detection)."""
     waypoint_radius_m: float = 0.3
-    max_time_s: float = 300.0
+    max_time_s: float = 400.0
 
     def __post_init__(self) -> None:
         if len(self.waypoints) < 2:
@@ -58,13 +60,17 @@ class CourseLayout:
                                 f"motor_performance <= 1 and end_m > start_m")
 
     # --- geometry ----------------------------------------------------------------------
-    @property
+    @cached_property
     def points(self) -> np.ndarray:
         return np.asarray(self.waypoints, dtype=float)
 
-    @property
+    @cached_property
     def segment_lengths(self) -> np.ndarray:
         return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+
+    @cached_property
+    def _segment_starts(self) -> np.ndarray:
+        return np.concatenate([[0.0], np.cumsum(self.segment_lengths)])[:-1]
 
     @property
     def length_m(self) -> float:
@@ -80,8 +86,7 @@ class CourseLayout:
         closest = a[None] + t[..., None] * ab[None]
         dist = np.linalg.norm(xy[:, None, :] - closest, axis=2)
         seg = np.argmin(dist, axis=1)
-        start = np.concatenate([[0.0], np.cumsum(self.segment_lengths)])[:-1]
-        return start[seg] + t[np.arange(len(seg)), seg] * self.segment_lengths[seg]
+        return self._segment_starts[seg] + t[np.arange(len(seg)), seg] * self.segment_lengths[seg]
 
     def motor_performance(self, s: np.ndarray, reduced: float | None = None) -> np.ndarray:
         """(n,) motor performance at arc lengths ``s``; ``reduced`` overrides the zones'."""
@@ -122,7 +127,7 @@ class CourseLayout:
                 steps=tuple(_box(b) for b in d.get("steps", [])),
                 step_positions_m=tuple(map(float, d.get("step_positions_m", []))),
                 waypoint_radius_m=float(d.get("waypoint_radius_m", 0.3)),
-                max_time_s=float(d.get("max_time_s", 300.0)),
+                max_time_s=float(d.get("max_time_s", 400.0)),
             )
         except KeyError as err:
             raise UserError(f"{source}: missing field {err.args[0]!r}") from None
@@ -173,7 +178,8 @@ def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
 
 def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -> CourseLayout:
     """The default course (see the module docstring)."""
-    turn_x = 7.5
+    straight = 20.0
+    turn_x = straight + 1.5
     waypoints = ((0.0, 0.0), (turn_x, 0.0), (turn_x + 0.7, 0.7), (turn_x + 0.7, 2.2),
                  (turn_x + 0.7, 5.2))
     lengths = np.linalg.norm(np.diff(np.asarray(waypoints), axis=0), axis=1)
@@ -183,13 +189,14 @@ def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -
     steps = _steps((turn_x + 0.7, riser_y), step_height_m)
     return CourseLayout(
         waypoints=waypoints,
-        sections=(Zone("straight", 0.0, 4.5), Zone("wall", 4.5, 6.0),
-                  Zone("slow motors", 6.0, 7.5), Zone("turn", 7.5, s_turn_end),
+        sections=(Zone("straight", 0.0, straight - 1.5), Zone("wall", straight - 1.5, straight),
+                  Zone("slow motors", straight, turn_x), Zone("turn", turn_x, s_turn_end),
                   Zone("approach", s_turn_end, s_first_riser - 0.3),
                   Zone("steps", s_first_riser - 0.3, s_first_riser + 2 * STEP_TREAD_M + 0.6),
                   Zone("finish", s_first_riser + 2 * STEP_TREAD_M + 0.6, 1e9)),
-        slow_zones=(Zone("slow motors", 6.0, 7.5, slow_performance),),
-        walls=(Box("wall", (5.25, 0.45, 0.15), (0.75, 0.05, 0.15), rgba=(0.7, 0.7, 0.75, 1.0)),),
+        slow_zones=(Zone("slow motors", straight, turn_x, slow_performance),),
+        walls=(Box("wall", (straight - 0.75, 0.6, 0.15), (0.75, 0.05, 0.15),
+                   rgba=(0.7, 0.7, 0.75, 1.0)),),
         steps=steps,
         step_positions_m=tuple(s_first_riser + i * STEP_TREAD_M for i in range(3)),
     )

@@ -51,7 +51,8 @@ def actuator_xml(name: str) -> str:
 
 
 def sensor_xml() -> str:
-    lines = ['    <gyro name="imu_gyro" site="imu"/>', '    <accelerometer name="imu_acc" site="imu"/>']
+    lines = ['    <gyro name="imu_gyro" site="imu"/>',
+             '    <accelerometer name="imu_acc" site="imu"/>']
     lines += [f'    <touch name="{leg}_touch" site="{leg}_foot"/>' for leg in c.LEGS]
     lines += [f'    <framelinvel name="{leg}_foot_vel" objtype="site" objname="{leg}_foot"/>'
               for leg in c.LEGS]
@@ -78,7 +79,8 @@ def morf_xml() -> str:
            armature="{c.armature_kgm2}" frictionloss="{c.frictionloss_nm}" limited="true"/>
     <geom contype="1" conaffinity="2" condim="3" friction="0.8 0.02 0.001"
           solref="0.004 1" rgba="0.25 0.35 0.8 1"/>
-    <position kp="{c.servo_kp_nm_per_rad:.6g}" forcerange="{_f(-c.stall_torque_nm, c.stall_torque_nm)}"
+    <position kp="{c.servo_kp_nm_per_rad:.6g}"
+              forcerange="{_f(-c.stall_torque_nm, c.stall_torque_nm)}"
               ctrlrange="-3.1 3.1"/>
     <default class="servo"/>
     <default class="link">

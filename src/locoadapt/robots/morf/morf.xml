@@ -9,7 +9,8 @@
            armature="0.045" frictionloss="0.03" limited="true"/>
     <geom contype="1" conaffinity="2" condim="3" friction="0.8 0.02 0.001"
           solref="0.004 1" rgba="0.25 0.35 0.8 1"/>
-    <position kp="18.6364" forcerange="-4.1 4.1"
+    <position kp="18.6364"
+              forcerange="-4.1 4.1"
               ctrlrange="-3.1 3.1"/>
     <default class="servo"/>
     <default class="link">
