@@ -53,7 +53,7 @@ def _fraction(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from locoadapt.tasks import TASKS
+    from locoadapt.tasks import LEARNED_PART, TASKS
 
     p = _Parser(prog="locoadapt", description=(
         "Adaptive CPG-based locomotion of the MORF hexapod in MuJoCo: CPG-RBF motor patterns "
@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--video", type=Path, default=None, help="also write an MP4 of the trial")
     d.add_argument("--seed", type=_non_negative_int, default=0)
 
-    task_names = sorted(n for n in TASKS)
+    task_names = sorted(LEARNED_PART)
     lr = sub.add_parser("learn", help="learn a motor pattern with PI^BB (walk, steer, climb)")
     lr.add_argument("task", choices=task_names, metavar="TASK",
                     help=f"one of {', '.join(task_names)}")
@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--threads", type=_non_negative_int, default=0)
 
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
-    vw.add_argument("task", choices=task_names + ["course"], metavar="TASK")
+    vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
     vw.add_argument("--video", type=Path, default=None, help="render an MP4 headless instead")
     vw.add_argument("--weights", type=str, default=None)
     vw.add_argument("--frequency", type=_positive_float, default=0.30)

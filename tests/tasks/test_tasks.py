@@ -6,7 +6,7 @@ import pytest
 from locoadapt.errors import UserError
 from locoadapt.learn.rollout import MujocoBatchEngine
 from locoadapt.robots.morf import constants as c
-from locoadapt.tasks import TASKS, get_task, total_reward
+from locoadapt.tasks import LEARNED_PART, TASKS, get_task, total_reward
 from locoadapt.tasks.pathways import ClimbingPathway, SteeringPathway
 
 
@@ -15,7 +15,7 @@ def test_reward_total_equals_weighted_sum(name):
     """Short real rollouts: the reward is exactly sum_k w_k * term_k, every term logged."""
     task = get_task(name)
     short = type(task)(**{**task.__dict__, "duration_s": 2.0})
-    eng = MujocoBatchEngine(short, learned="base" if name == "walk" else name)
+    eng = MujocoBatchEngine(short, learned=LEARNED_PART.get(name, "base"))
     rng = np.random.default_rng(0)
     res = eng.evaluate(rng.normal(0, 0.05, (2, 60)), rng)
     assert set(res.terms) >= set(task.reward_weights)

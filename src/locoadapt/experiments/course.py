@@ -2,8 +2,8 @@
 (paper sections 3.2-3.3, Figures 3 and 4).
 
 Trials run batched: every trial is one simulation of one ``BatchSimulation``. Trials differ
-by their seeded sensor noise (IMU heading noise and joint encoder noise), since the
-simulation itself is deterministic.
+by a seeded initial joint perturbation and seeded sensor noise (IMU heading noise and
+joint encoder noise), since the simulation itself is deterministic.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ from locoadapt.tasks.course import CourseLayout, WaypointFollower, default_cours
 
 YAW_NOISE_RAD = 0.01
 """Std of the IMU heading noise per tick (rad)."""
+INIT_NOISE_RAD = 0.02
+"""Std of the seeded initial joint perturbation of each trial (rad)."""
 JOINT_NOISE_RAD = 0.0015
 """Std of the joint position read-out noise (rad; about one XM430 encoder count x 1)."""
 
@@ -92,7 +94,7 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
 
         writer = VideoWriter(sim, video)
         writer.__enter__()
-    obs = sim.reset()
+    obs = sim.reset(rng, INIT_NOISE_RAD)
     prev_cmd = sim.ctrl[:, sim._act].copy()
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 

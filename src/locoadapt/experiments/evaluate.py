@@ -17,6 +17,9 @@ from locoadapt.tasks import MODULES, Task, get_task
 from locoadapt.tasks.climb import on_plate
 
 LAST_SECONDS_HEADING = 5.0
+INIT_NOISE_RAD = 0.02
+"""Seeded initial joint perturbation of evaluation rollouts (rad): the simulation is
+deterministic, so this is what makes the 10 evaluation rollouts differ."""
 
 
 def rollouts(task: Task, weights: WeightSet, n: int, seed: int, modules: tuple[str, ...],
@@ -27,7 +30,7 @@ def rollouts(task: Task, weights: WeightSet, n: int, seed: int, modules: tuple[s
     mods = [np.broadcast_to(w, (n,) + w.shape) for w in weights.module_stack(modules)]
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
     return run_rollouts(task, sim, base, mods, ControllerConfig(frequency_hz=frequency_hz), rng,
-                        record=True)
+                        record=True, init_noise_rad=INIT_NOISE_RAD)
 
 
 def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:

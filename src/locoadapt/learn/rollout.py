@@ -115,14 +115,19 @@ def run_rollouts(
     *,
     record: bool = False,
     episode=None,
+    init_noise_rad: float = 0.0,
 ) -> RolloutResult:
-    """Run one rollout of ``task`` per simulation of ``sim`` and score it."""
+    """Run one rollout of ``task`` per simulation of ``sim`` and score it.
+
+    ``init_noise_rad``: std of seeded initial joint offsets (see
+    :meth:`BatchSimulation.reset`); 0 during learning, as in the paper's protocol.
+    """
     n = sim.n_sims
     episode = episode or task.episode(n, rng)
     ctrl = morf_controller(n, base, modules, controller_config)
     pathways = task.make_pathways(n)
     rec = Recorder(task.n_ticks)
-    obs = sim.reset()
+    obs = sim.reset(rng, init_noise_rad)
     for _ in range(task.n_ticks):
         desired = task.desired_heading(episode, sim.time_s, obs)
         signals = pathways(obs, desired)

@@ -136,10 +136,20 @@ class BatchSimulation:
         self.reset()
 
     # ------------------------------------------------------------------ state control
-    def reset(self) -> Observation:
-        """Reset all simulations to the standing pose, held, at time 0."""
+    def reset(
+        self, rng: np.random.Generator | None = None, joint_noise_rad: float = 0.0
+    ) -> Observation:
+        """Reset all simulations to the standing pose, held, at time 0.
+
+        With ``rng``, each simulation's initial joint angles get N(0, joint_noise_rad)
+        offsets (the servos pull them back to the pose during the hold): a seeded
+        perturbation that makes otherwise identical rollouts differ.
+        """
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self.qpos[:, self._qadr] = self.robot.STANDING_POSE
+        pose = np.tile(self.robot.STANDING_POSE, (self.n_sims, 1))
+        if rng is not None and joint_noise_rad > 0:
+            pose += rng.normal(0.0, joint_noise_rad, pose.shape)
+        self.qpos[:, self._qadr] = pose
         self.ctrl[:, self._act] = self.robot.STANDING_POSE
         if self.eq_active is not None:
             self.eq_active[:, self._hold] = 1.0

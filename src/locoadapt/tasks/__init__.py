@@ -10,6 +10,7 @@ from collections.abc import Callable
 from locoadapt.errors import UserError
 from locoadapt.tasks.base import MODULES, Task, total_reward
 from locoadapt.tasks.climb import make_climb_task
+from locoadapt.tasks.course import make_course_task
 from locoadapt.tasks.steer import make_steer_task
 from locoadapt.tasks.walk import make_walk_task
 
@@ -17,10 +18,11 @@ TASKS: dict[str, Callable[[], Task]] = {
     "walk": make_walk_task,
     "steer": make_steer_task,
     "climb": make_climb_task,
+    "course": make_course_task,
 }
 
 LEARNED_PART = {"walk": "base", "steer": "steer", "climb": "climb"}
-"""Which weight set learning a task fills: the base pattern or a module."""
+"""The learning tasks, and which weight set each fills: the base pattern or a module."""
 
 
 def get_task(name: str) -> Task:

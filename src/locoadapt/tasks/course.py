@@ -228,3 +228,36 @@ class WaypointFollower:
 
 def layout_file_text(layout: CourseLayout) -> str:
     return json.dumps(layout.to_json(), indent=2)
+
+
+# --- the course as a registry task (scene + pathways; used by view, video, tests) -----------
+
+from locoadapt.tasks.base import MODULES, Episode, Task  # noqa: E402
+from locoadapt.tasks.walk import WALK_WEIGHTS  # noqa: E402
+
+
+@dataclass
+class CourseEpisode(Episode):
+    follower: WaypointFollower | None = None
+
+
+@dataclass(frozen=True)
+class CourseTask(Task):
+    """The course as a task: its scene, both modules' pathways, and the desired heading
+    toward the current waypoint. Rollouts are scored with the walking reward terms (the
+    paper defines no course reward; the course experiment reports its own metrics, see
+    :mod:`locoadapt.experiments.course`)."""
+
+    layout: CourseLayout = field(default_factory=default_course)
+
+    def episode(self, n_sims: int, rng: np.random.Generator) -> Episode:
+        return CourseEpisode(np.zeros(n_sims), 0.0, WaypointFollower(self.layout, n_sims))
+
+    def desired_heading(self, episode: Episode, time_s: float, obs) -> np.ndarray:
+        return episode.follower(obs.body_pos[:, :2])
+
+
+def make_course_task(layout: CourseLayout | None = None) -> Task:
+    layout = layout or default_course()
+    return CourseTask(name="course", duration_s=layout.max_time_s, reward_weights=WALK_WEIGHTS,
+                      boxes=layout.boxes(), uses_modules=MODULES, layout=layout)
