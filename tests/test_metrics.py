@@ -54,8 +54,11 @@ def test_instability_known_variance_and_cap():
     pitch = 0.2 * np.sin(2 * np.pi * t)  # var = 0.02
     yaw = np.zeros_like(t)
     height = 0.1 + 0.01 * np.sin(2 * np.pi * t)  # var = 5e-5
-    g = M.instability(roll[None], pitch[None], yaw[None], height[None])
+    g = M.instability(roll[None], pitch[None], yaw[None], height[None], angle_scale=1.0)
     np.testing.assert_allclose(g, [0.005 + 0.02 + 5e-5], rtol=1e-9)
+    deg = M.instability(roll[None] / 10, pitch[None] / 10, yaw[None], height[None])
+    k2 = (180 / np.pi) ** 2   # default: angle variances in deg^2, height in m^2
+    np.testing.assert_allclose(deg, [k2 * (0.005 + 0.02) / 100 + 5e-5], rtol=1e-9)
     big = 10 * np.sin(2 * np.pi * t)[None]
     assert M.instability(big, big, yaw[None], height[None])[0] == 8.0
     assert M.instability(big, big, yaw[None], height[None], cap=3.0)[0] == 3.0
@@ -65,7 +68,7 @@ def test_instability_unwraps_yaw():
     yaw = M.wrap_angle(np.pi - 0.01 + 0.02 * np.linspace(0, 1, 100))[None]
     assert np.ptp(yaw) > 6  # crosses +-pi
     z = np.zeros_like(yaw)
-    g = M.instability(z, z, yaw, z)
+    g = M.instability(z, z, yaw, z, angle_scale=1.0)
     np.testing.assert_allclose(g, [np.var(0.02 * np.linspace(0, 1, 100))], rtol=1e-9)
 
 

@@ -22,8 +22,10 @@ import numpy as np
 
 from locoadapt.errors import UserError
 
-#: Instability cap of the paper ("limited at 8"), in the mixed unit rad^2 + m^2.
+#: Instability cap of the paper ("limited at 8"), in the mixed unit deg^2 + m^2.
 INSTABILITY_CAP = 8.0
+#: Angle unit of the instability's variances: degrees (see :func:`instability`).
+ANGLE_UNITS_PER_RAD = 180.0 / math.pi
 #: MORF mass and gravity used for the cost of transport (FACTS.md section 4).
 MORF_MASS_KG = 4.2
 GRAVITY_MPS2 = 9.82
@@ -153,18 +155,24 @@ def instability(
     yaw: np.ndarray,
     height: np.ndarray,
     cap: float = INSTABILITY_CAP,
+    angle_scale: float = ANGLE_UNITS_PER_RAD,
 ) -> np.ndarray:
     """Instability gamma, shape (n,): the paper's gamma (eqs. 7-9).
 
     gamma = min(var(tilt) + var(roll) + var(pan) + var(height), cap), with tilt = pitch and
-    pan = yaw; variances are over time (population variance, ddof = 0). Angles are in rad
-    (variance rad^2), height in m (variance m^2); the sum mixes the two as in the paper. Yaw
-    is unwrapped along time first, so crossing +-pi does not count as a 2 pi swing.
+    pan = yaw; variances are over time (population variance, ddof = 0). The inputs are in
+    rad and m; the angles are converted with ``angle_scale`` before the variance, by default
+    to degrees (variance in deg^2), the height stays in m (m^2). Why degrees: the paper caps
+    gamma at 8 "to avoid negative returns becoming too large", which only ever bites with
+    angles in degrees (8 deg^2 is a ~2.8 degree wobble); in rad^2 even a robot rolling over
+    stays below 8, and the term would not shape the gait at all. Yaw is unwrapped along time
+    first, so crossing +-pi does not count as a 2 pi swing.
 
     Args:
         roll, pitch, yaw: body orientation, each (n, T), rad.
         height: body height, (n, T), m.
         cap: upper limit (the paper: 8), > 0.
+        angle_scale: angle units per rad in the variance (180/pi: degrees; 1.0: rad).
     """
     r = _arr(roll, "roll", 2)
     p = _arr(pitch, "pitch", 2)
@@ -172,10 +180,9 @@ def instability(
     h = _arr(height, "height", 2)
     _same_shape(r, "roll", pitch=p, yaw=y, height=h)
     cap = _positive(cap, "cap")
+    k2 = float(angle_scale) ** 2
     gamma = (
-        np.var(p, axis=1)
-        + np.var(r, axis=1)
-        + np.var(np.unwrap(y, axis=1), axis=1)
+        k2 * (np.var(p, axis=1) + np.var(r, axis=1) + np.var(np.unwrap(y, axis=1), axis=1))
         + np.var(h, axis=1)
     )
     return np.minimum(gamma, cap)
