@@ -15,24 +15,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+def _int_at_least(minimum: int):
+    what = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {v}")
+        return v
+
+    return parse
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
-    return v
+_positive_int = _int_at_least(1)
+_non_negative_int = _int_at_least(0)
 
 
 def _positive_float(text: str) -> float:
@@ -113,6 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument("--video", type=Path, default=None, help="render an MP4 headless instead")
     vw.add_argument("--weights", type=str, default=None)
     vw.add_argument("--frequency", type=_positive_float, default=0.30)
+    vw.add_argument("--seconds", type=_positive_float, default=None,
+                    help="length of the video / snapshot rollout (default: the task's)")
+    vw.add_argument("--snapshot", type=Path, default=None,
+                    help="write one PNG of the robot after --seconds (default 3 s) instead")
 
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
     return p
@@ -210,10 +213,17 @@ def _print_eval(console, rep: dict) -> None:
 
 def _view(args: argparse.Namespace) -> int:
     weights = None if args.weights is None else _weights(args.weights)
+    if args.snapshot is not None:
+        from locoadapt.sim.render import snapshot
+
+        snapshot(args.task, args.snapshot, args.seconds or 3.0, args.frequency, weights)
+        print(f"snapshot written to {args.snapshot}")
+        return 0
     if args.video is not None:
         from locoadapt.sim.render import record_video
 
-        record_video(args.task, args.video, frequency_hz=args.frequency, weights=weights)
+        record_video(args.task, args.video, duration_s=args.seconds, frequency_hz=args.frequency,
+                     weights=weights, progress=True)
         print(f"video written to {args.video}")
         return 0
     from locoadapt.viewer import view

@@ -1,10 +1,11 @@
 """Calibration of the DIL's error unit on MORF (FACTS.md section 3).
 
 The paper's beta = 0.02 is a number whose meaning depends on how the tracking error is
-normalised. This script measures, on the straight of the course with the shipped base
-pattern, (1) the DIL-filtered tracking error at fixed frequencies, and (2) the frequency
-the DIL settles at for a few values of ``error_gain``, so that the gain used on MORF
-(:data:`locoadapt.experiments.course.MORF_DIL`) is a measured, repeatable choice:
+normalised. This script measures, walking straight on flat ground with the shipped base
+pattern, (1) the DIL-filtered tracking error (mean over joints) at fixed frequencies, and
+(2) the frequency the DIL reaches from 0.30 Hz for a few values of ``error_gain`` (1.0 is
+the plain mean that :data:`locoadapt.experiments.course.MORF_DIL` uses), so that the
+choice is measured and repeatable:
 
     python -m locoadapt.experiments.calibrate_dil
 """

@@ -37,18 +37,18 @@ JOINT_NOISE_RAD = 0.0015
 """Std of the joint position read-out noise (rad; about one XM430 encoder count x 1)."""
 
 
-MORF_DIL = DILConfig(delay_steps=4, error_gain=0.25)
-"""The DIL on MORF: the paper's gains and beta = 0.02, plus two measured calibrations.
+MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean")
+"""The DIL on MORF: the paper's gains and beta = 0.02.
 
 - ``delay_steps`` = 4: the system delay Delta_S of the simulated robot (1 tick of command
   latency + about 3 ticks of servo lag): the delay that minimises the forward-model error
   of the learned gait at 0.30 Hz.
-- ``error_gain`` = 0.25 (error = mean over the 18 joints / 4 = sum / 72): the unit of the
-  error against beta. The paper's robot tracked its pattern almost perfectly at 0.30 Hz;
-  ours, with the XM430's stall-limited P controller under the body's weight, already has a
-  mean per-joint error of about 0.04 rad at 0.30 Hz (load droop, not lag), above beta for a
-  plain mean. With 0.25 the DIL on the straight settles near the paper's 1.1 Hz
-  (``python -m locoadapt.experiments.calibrate_dil`` measures it; FACTS.md section 3).
+- ``error_reduction`` = "mean": the error is the mean absolute error over the 18 joints
+  (rad), so beta = 0.02 rad is a per-joint error. With the shipped base pattern the
+  DIL-filtered error on the straight is 0.013 rad at 0.30 Hz and reaches 0.02 rad near
+  1.3 Hz, so the DIL settles near the paper's 1.1 Hz; with the sum (beta 18 x stricter)
+  it could not rise at all. ``python -m locoadapt.experiments.calibrate_dil`` measures both
+  (FACTS.md section 3).
 """
 
 
@@ -221,17 +221,17 @@ def write_outputs(out: Path, results: dict[str, dict[str, Any]], layout: CourseL
     with (out / "timeseries.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["controller", "trial", "time_s", "frequency_hz", "tracking_error",
-                    "section", "x", "y", "motor_performance"])
+                    "filtered_error", "section", "x", "y", "motor_performance"])
+        names = np.array([z.name for z in layout.sections])
         for label, d in results.items():
             n, t = d["x"].shape
-            names = [z.name for z in layout.sections]
             for i in range(n):
-                for k in range(0, t, 6):   # 10 Hz rows keep the file small
-                    w.writerow([label, i, f"{d['time_s'][i, k]:.3f}",
-                                f"{d['frequency_hz'][i, k]:.4f}",
-                                f"{d['filtered_error'][i, k]:.5f}",
-                                names[d["section"][i, k]], f"{d['x'][i, k]:.3f}",
-                                f"{d['y'][i, k]:.3f}", f"{d['motor_performance'][i, k]:.2f}"])
+                cols = zip(d["time_s"][i], d["frequency_hz"][i], d["tracking_error"][i],
+                           d["filtered_error"][i], names[d["section"][i]], d["x"][i], d["y"][i],
+                           d["motor_performance"][i], strict=True)
+                w.writerows([label, i, f"{ts:.4f}", f"{f:.4f}", f"{te:.5f}", f"{fe:.5f}", sec,
+                             f"{x:.3f}", f"{y:.3f}", f"{mp:.2f}"]
+                            for ts, f, te, fe, sec, x, y, mp in cols)
     (out / "layout.json").write_text(json.dumps(layout.to_json(), indent=2))
     from locoadapt.experiments.plots_course import frequency_error_figure
 

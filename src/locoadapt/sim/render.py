@@ -323,3 +323,30 @@ def make_policy(task: Any, sim: BatchSimulation, frequency_hz: float,
         return ctrl.step(pathways(obs, desired), obs.joint_pos)
 
     return controller
+
+
+def snapshot(
+    task_name: str,
+    out_path: Path | str,
+    duration_s: float = 3.0,
+    frequency_hz: float = 0.3,
+    weights: WeightSet | None = None,
+    *,
+    width: int = DEFAULT_WIDTH,
+    height: int = DEFAULT_HEIGHT,
+    seed: int = 0,
+) -> Path:
+    """Run ``duration_s`` of task ``task_name`` (as :func:`record_video` does) and write one
+    PNG of the last frame to ``out_path``."""
+    from locoadapt.sim.simulation import BatchSimulation
+    from locoadapt.tasks import get_task
+
+    task = get_task(task_name)
+    if duration_s <= 0:
+        raise UserError(f"duration must be > 0 s, got {duration_s}")
+    sim = BatchSimulation(task.build_model(), 1)
+    policy = make_policy(task, sim, frequency_hz, weights, seed=seed)
+    obs = sim.reset()
+    for _ in range(int(round(duration_s * sim.config.control_rate_hz))):
+        obs = sim.step(policy(obs))
+    return save_frame_png(sim, out_path, width=width, height=height)

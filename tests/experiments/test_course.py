@@ -1,0 +1,79 @@
+"""The combined controller on short courses: the DIL raises the frequency from 0.30 Hz and
+lowers it where the motors are 30% slower; the course command writes its outputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from locoadapt.cli import main
+from locoadapt.experiments.course import MORF_DIL, CourseConfig, run_course
+from locoadapt.learn.weights import load_shipped
+from locoadapt.tasks.course import CourseLayout, Zone
+
+
+def straight(length_m=60.0, slow_from_m=None, performance=0.7, seconds=30.0):
+    zones = () if slow_from_m is None else (
+        Zone("slow motors", slow_from_m, length_m, performance),)
+    return CourseLayout(waypoints=((0.0, 0.0), (length_m, 0.0)),
+                        sections=(Zone("straight", 0.0, length_m),), slow_zones=zones,
+                        max_time_s=seconds)
+
+
+@pytest.fixture(scope="module")
+def weights():
+    return load_shipped()
+
+
+def test_dil_raises_frequency_from_learning_frequency(weights):
+    d = run_course(CourseConfig(controller="dil", trials=1, threads=1), weights,
+                   straight(seconds=30.0), progress=False)
+    f = d["frequency_hz"][0]
+    assert f[0] == pytest.approx(0.30, abs=0.01)
+    assert f[-1] > 0.45                               # Hz after 30 s
+    assert np.all(np.diff(f[60::60]) > -0.02)         # rising, second by second
+    assert d["filtered_error"][0, -60:].mean() < MORF_DIL.beta
+
+
+def test_dil_lowers_frequency_in_slow_motor_zone(weights):
+    """Started at 1.1 Hz, the DIL with 30% slower motors (from 0.5 m on) holds the
+    frequency where the filtered error reaches beta; without the zone the error stays
+    below beta and the frequency goes on rising (measured: 1.15 vs 1.32 Hz after 30 s)."""
+    cfg = CourseConfig(controller="dil", frequency_hz=1.1, trials=1, threads=1)
+    slow = run_course(cfg, weights, straight(slow_from_m=0.5, seconds=30.0), progress=False)
+    nominal = run_course(cfg, weights, straight(seconds=30.0), progress=False)
+    in_zone = slow["motor_performance"][0] < 1.0
+    assert in_zone.any()
+    f_slow, f_nom = slow["frequency_hz"][0, -1], nominal["frequency_hz"][0, -1]
+    assert f_slow < f_nom - 0.1
+    err_slow = slow["filtered_error"][0, -300:].mean()
+    assert err_slow == pytest.approx(MORF_DIL.beta, rel=0.15)
+    assert nominal["filtered_error"][0, -300:].mean() < 0.9 * MORF_DIL.beta
+
+
+def test_fixed_frequency_stays_fixed(weights):
+    d = run_course(CourseConfig(controller="fixed", frequency_hz=1.6, trials=2, threads=1),
+                   weights, straight(seconds=5.0), progress=False)
+    assert np.allclose(d["frequency_hz"], 1.6)
+    assert not np.array_equal(d["x"][0], d["x"][1])    # seeded trials differ
+
+
+def test_course_command_outputs(tmp_path, capsys):
+    layout = tmp_path / "short.json"
+    layout.write_text(json.dumps(straight(length_m=3.0, slow_from_m=1.0, seconds=8.0).to_json()))
+    out = tmp_path / "course"
+    assert main(["course", "--trials", "2", "--layout", str(layout), "--out", str(out),
+                 "--threads", "1"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["DIL"]) >= {"cot", "tracking_error", "heading_error", "roll", "tilt",
+                                   "slippage", "stuck_rate", "completed", "time_to_finish_s"}
+    header = (out / "timeseries.csv").read_text().splitlines()[0]
+    assert header == ("controller,trial,time_s,frequency_hz,tracking_error,filtered_error,"
+                      "section,x,y,motor_performance")
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert len(rows) - 1 == 2 * 8 * 60                    # every control tick of 2 trials
+    assert (out / "fig3_dil.png").stat().st_size > 10_000
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    assert main(["course", "--layout", str(bad), "--out", str(out)]) == 2
+    assert "bad.json" in capsys.readouterr().err
