@@ -97,7 +97,11 @@ class Task:
         heading = episode.target_heading_rad
         terms = {
             "distance": metrics.distance_along(pos[..., :2], heading_rad=heading),
-            "instability": metrics.instability(w["roll"], w["pitch"], w["yaw"], pos[..., 2]),
+            # pan: heading relative to the direction the robot should walk ("a pan of 0 deg
+            # means that MORF is walking straight ahead"): the yaw itself on the walk and
+            # climb tasks, yaw - target heading on the steering task
+            "instability": metrics.instability(w["roll"], w["pitch"],
+                                               w["yaw"] - w["desired_heading"], pos[..., 2]),
             "height_error": metrics.body_height_error(pos[..., 2], self.desired_height_m),
             "slippage": metrics.slippage(w["foot_speed"], w["foot_contact"]),
         }
