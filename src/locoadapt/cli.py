@@ -95,8 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--trials", type=_positive_int, default=10)
     co.add_argument("--seed", type=_non_negative_int, default=0)
     co.add_argument("--weights", type=str, default=None)
-    co.add_argument("--motor-performance", type=_fraction, default=0.7)
+    co.add_argument("--motor-performance", type=_fraction, default=None,
+                    help="motor performance in the slow zone (default: the layout's, 0.7)")
     co.add_argument("--layout", type=Path, default=None, help="course layout JSON file")
+    co.add_argument("--write-layout", type=Path, default=None, metavar="FILE",
+                    help="write the default layout (to edit into a variant) and exit")
+    co.add_argument("--step-height", type=_positive_float, default=None,
+                    help="with --write-layout: height of each of the three steps (m)")
     co.add_argument("--out", type=Path, default=Path("runs/course"))
     co.add_argument("--video", type=Path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)

@@ -248,6 +248,12 @@ def _weights(spec: str | None) -> WeightSet:
 
 
 def course_command(args) -> int:
+    if args.write_layout is not None:
+        layout = default_course(step_height_m=args.step_height or 0.04,
+                                slow_performance=args.motor_performance or 0.7)
+        args.write_layout.write_text(json.dumps(layout.to_json(), indent=2))
+        print(f"course layout written to {args.write_layout}")
+        return 0
     layout = CourseLayout.load(args.layout) if args.layout else default_course()
     cfg = CourseConfig(controller=args.controller, frequency_hz=args.frequency,
                        trials=args.trials, seed=args.seed,

@@ -11,8 +11,9 @@ CLIMB_WEIGHTS = {"distance": 0.5, "instability": -1.0, "height_error": 0.0, "sli
 """Eq. 9: w_d = 0.5, w_gamma = 1, w_xi = 0 (no height term), w_sl = 0.5."""
 
 PLATE_HEIGHT_M = 0.04
-PLATE_EDGE_X_M = 0.45
-"""The plate's front edge, 0.45 m ahead of the body centre (0.25 m ahead of the nose)."""
+PLATE_EDGE_X_M = 0.30
+"""The plate's front edge, 0.30 m ahead of the body centre (0.10 m ahead of the nose):
+at the learned 0.06 m/s the 14 s rollout leaves about 0.7 m of walking to get on it."""
 PLATE_LENGTH_M = 2.0
 
 
