@@ -54,6 +54,8 @@ MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean")
 
 @dataclass(frozen=True)
 class CourseConfig:
+    """Settings of a course run: controller ('dil' or 'fixed'), its (start) frequency (Hz),
+    number of batched trials, seed, slow-zone motor performance override, threads."""
     controller: str = "dil"            # "dil" or "fixed"
     frequency_hz: float = 0.30         # fixed mode frequency, DIL start frequency
     trials: int = 10
@@ -63,6 +65,7 @@ class CourseConfig:
 
     @property
     def label(self) -> str:
+        """Controller label used in tables and file names ('DIL', '0.30 Hz', ...)."""
         return "DIL" if self.controller == "dil" else f"{self.frequency_hz:.2f} Hz"
 
 
@@ -92,7 +95,8 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     if video is not None:
         from locoadapt.sim.render import VideoWriter
 
-        writer = VideoWriter(sim, video)
+        # time-lapse: 4 frames per simulated second, played at 30 fps (7.5x)
+        writer = VideoWriter(sim, video, every=15, fps=30, progress=False)
         writer.__enter__()
     obs = sim.reset(rng, INIT_NOISE_RAD)
     prev_cmd = sim.ctrl[:, sim._act].copy()
@@ -199,6 +203,7 @@ SUMMARY_KEYS = ("cot", "tracking_error", "heading_error", "roll", "tilt", "slipp
 
 
 def summarize(data: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """Mean, std and per-trial values of every summary metric of one controller's trials."""
     tm = data["trial_metrics"]
     out = {}
     for k in SUMMARY_KEYS:
@@ -248,6 +253,7 @@ def _weights(spec: str | None) -> WeightSet:
 
 
 def course_command(args) -> int:
+    """``locoadapt course``: run the trials, write timeseries.csv, summary.json and Fig. 3."""
     if args.write_layout is not None:
         layout = default_course(step_height_m=args.step_height or 0.04,
                                 slow_performance=args.motor_performance or 0.7)
@@ -268,6 +274,8 @@ def course_command(args) -> int:
 
 
 def demo_command(args) -> int:
+    """``locoadapt demo``: one DIL trial on the course with the shipped weights, a summary
+    table and the Fig. 3 plot."""
     layout = default_course()
     cfg = CourseConfig(controller="dil", trials=1, seed=args.seed)
     from locoadapt.learn.weights import shipped_weights_dir

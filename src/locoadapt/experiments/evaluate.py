@@ -34,6 +34,8 @@ def rollouts(task: Task, weights: WeightSet, n: int, seed: int, modules: tuple[s
 
 
 def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:
+    """Metrics of evaluation rollouts (mean, std, values), falls, and the task's success
+    measure."""
     rec = res.recording
     out: dict[str, Any] = {k: _stat(v) for k, v in res.metrics.items()}
     out.update({f"term_{k}": _stat(v) for k, v in res.terms.items()})

@@ -54,6 +54,7 @@ class LearnConfig:
             raise UserError(f"--seed: expected a non-negative integer, got {self.seed}")
 
     def to_json(self) -> dict[str, Any]:
+        """JSON-serialisable dict (saved as config.json)."""
         d = asdict(self)
         d["pibb"] = asdict(self.pibb)
         return d
@@ -66,6 +67,7 @@ def _frozen_weights(cfg: LearnConfig) -> WeightSet:
 
 
 def make_engine(cfg: LearnConfig, threads: int = 0) -> MujocoBatchEngine:
+    """The batched rollout engine for ``cfg``'s task, with the frozen weights it needs."""
     return MujocoBatchEngine(
         task=get_task(cfg.task),
         learned=LEARNED_PART[cfg.task],
@@ -114,6 +116,7 @@ class Learner:
 
     @property
     def iteration(self) -> int:
+        """Iterations completed so far (the same for every run)."""
         return self.opts[0].iteration
 
     def step(self) -> dict[str, float]:
@@ -138,6 +141,7 @@ class Learner:
         return {"iteration": it, "reward_mean": float(np.mean(res.rewards))}
 
     def save(self) -> None:
+        """Write checkpoint.json (atomically) and progress.csv."""
         save_checkpoint(self.out, {
             "config": self.cfg.to_json(),
             "optimizers": [o.state_dict() for o in self.opts],
@@ -181,6 +185,7 @@ def _command_line(cfg: LearnConfig) -> str:
 
 
 def write_progress_csv(path: Path, rows: list[dict[str, float]]) -> None:
+    """Write the progress rows (one per run and iteration) atomically."""
     if not rows:
         return
     tmp = path.with_suffix(".csv.tmp")
@@ -226,5 +231,6 @@ def run_learning(cfg: LearnConfig, out_dir: Path, threads: int = 0, resume: bool
 
 
 def learned_vector(ws: WeightSet, task: str) -> np.ndarray:
+    """The (60,) parameter vector a task learns, taken from a weight set."""
     part = LEARNED_PART[task]
     return weights_to_vector(ws.base if part == "base" else ws.module(part))

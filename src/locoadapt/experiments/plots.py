@@ -29,6 +29,7 @@ def leg_pattern(base: np.ndarray, leg: int = 0, n_points: int = 200,
 
 
 def reward_curve(ax, rows: list[dict], label: str = "") -> None:
+    """Plot the mean reward per iteration, mean +- std over runs, on ``ax``."""
     runs = sorted({r["run"] for r in rows})
     its = sorted({r["iteration"] for r in rows})
     table = np.full((len(runs), len(its)), np.nan)

@@ -63,6 +63,7 @@ def pairwise_tests(summary: dict, metric: str) -> dict[str, float]:
 
 
 def learn_all(out: Path, quick: bool, threads: int) -> WeightSet:
+    """Learn walk, then steer and climb on the frozen walk base; return the combined weights."""
     from locoadapt.experiments.learn import LearnConfig, run_learning
 
     kw = dict(iterations=3, rollouts=4, runs=1) if quick else {}
@@ -79,6 +80,7 @@ def learn_all(out: Path, quick: bool, threads: int) -> WeightSet:
 
 
 def reproduce_command(args) -> int:
+    """``locoadapt reproduce``: weights, the three course controllers, figures and report.md."""
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -146,6 +148,7 @@ def _fmt(v: dict) -> str:
 
 def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: list[str],
                   quick: bool) -> str:
+    """The Markdown report: results table, the paper's orderings with p-values, figures."""
     labels = list(summary)
     lines = ["# locoadapt: reproduction of Thor, Strohmer & Manoonpong (2021)", ""]
     if quick:

@@ -17,6 +17,8 @@ from locoadapt.learn.weights import load_weights, shipped_weights_dir
 
 
 def ship(run_root: Path, dest: Path | None = None) -> Path:
+    """Copy the learned weights, configs and progress logs of ``run_root/{walk,steer,climb}``
+    into the package and merge ``combined.json``; returns its path."""
     dest = dest or shipped_weights_dir()
     dest.mkdir(parents=True, exist_ok=True)
     for task in ("walk", "steer", "climb"):

@@ -42,6 +42,7 @@ class RolloutResult:
 
 
 class RolloutEngine(Protocol):
+    """Anything that turns (n, D) parameter vectors into rollout results (rewards maximised)."""
     def evaluate(self, params: np.ndarray, rng: np.random.Generator) -> RolloutResult: ...
 
 
@@ -70,6 +71,7 @@ class MujocoBatchEngine:
         self._sims: dict[int, BatchSimulation] = {}
 
     def simulation(self, n: int) -> BatchSimulation:
+        """The (cached) batch of ``n`` simulations of the task's scene."""
         if n not in self._sims:
             self._sims = {n: BatchSimulation(self._model, n, self.sim)}
         return self._sims[n]
@@ -175,4 +177,5 @@ def evaluation_metrics(task: Task, rec: Recorder, unstable: np.ndarray) -> dict[
 
 
 def with_threads(engine: MujocoBatchEngine, n_threads: int) -> MujocoBatchEngine:
+    """A copy of ``engine`` that steps on ``n_threads`` threads."""
     return replace(engine, sim=replace(engine.sim, n_threads=n_threads))

@@ -39,10 +39,12 @@ class WeightSet:
 
     @classmethod
     def zeros(cls, n_kernels: int = 20, n_joint_types: int = morf.N_JOINT_TYPES) -> WeightSet:
+        """All-zero weights: the standing pose, no modules (the 'no prior' start)."""
         return cls(np.zeros((n_kernels, n_joint_types)))
 
     @property
     def n_kernels(self) -> int:
+        """Number of RBF kernels H."""
         return self.base.shape[0]
 
     def module(self, name: str) -> np.ndarray:
@@ -65,6 +67,7 @@ class WeightSet:
         return out
 
     def to_json(self) -> dict[str, Any]:
+        """The versioned JSON form (see the module docstring)."""
         return {
             "format": FORMAT, "version": VERSION, "robot": "morf",
             "n_kernels": int(self.n_kernels), "joint_types": list(morf.JOINTS),
@@ -74,6 +77,7 @@ class WeightSet:
         }
 
     def save(self, path: Path) -> Path:
+        """Write the weights file atomically; returns its path."""
         return save_json_atomic(Path(path), self.to_json())
 
 

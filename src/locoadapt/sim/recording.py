@@ -26,6 +26,7 @@ class Recorder:
         self.n_recorded = 0
 
     def record(self, obs: Observation, **extras: np.ndarray) -> None:
+        """Append one tick: every observation field plus ``extras`` (each (n, ...))."""
         k = self.n_recorded
         if k >= self.n_ticks:
             raise IndexError("recorder is full")

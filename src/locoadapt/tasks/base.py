@@ -68,6 +68,7 @@ class Task:
 
     @property
     def n_ticks(self) -> int:
+        """Control ticks per rollout."""
         return int(round(self.duration_s * self.control_rate_hz))
 
     def build_model(self) -> mujoco.MjModel:
@@ -87,6 +88,7 @@ class Task:
 
     # --- sensory pathways --------------------------------------------------------------
     def make_pathways(self, n_sims: int) -> Pathways:
+        """The sensory pathways of this task's modules for ``n_sims`` simulations."""
         return Pathways(n_sims, self.uses_modules)
 
     # --- rewards -----------------------------------------------------------------------
@@ -110,6 +112,7 @@ class Task:
         return terms
 
     def reward(self, terms: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The total reward (n,) of named ``terms``: sum of weight x term."""
         return total_reward(terms, self.reward_weights)
 
 

@@ -18,6 +18,7 @@ PLATE_LENGTH_M = 2.0
 
 
 def plate_box(edge_x_m: float = PLATE_EDGE_X_M, height_m: float = PLATE_HEIGHT_M) -> Box:
+    """The 0.04 m plate of the climbing task as a box whose front edge is at ``edge_x_m``."""
     return Box("plate", (edge_x_m + PLATE_LENGTH_M / 2, 0.0, height_m / 2),
                (PLATE_LENGTH_M / 2, 1.5, height_m / 2), rgba=(0.55, 0.5, 0.45, 1.0))
 
@@ -31,5 +32,6 @@ def on_plate(body_pos: np.ndarray, edge_x_m: float = PLATE_EDGE_X_M,
 
 
 def make_climb_task() -> Task:
+    """The climbing task (eq. 9, 14 s, plate ahead, climbing module on)."""
     return Task(name="climb", duration_s=14.0, reward_weights=CLIMB_WEIGHTS,
                 boxes=(plate_box(),), uses_modules=("climb",))

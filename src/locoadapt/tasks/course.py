@@ -39,6 +39,9 @@ class Zone:
 
 @dataclass(frozen=True)
 class CourseLayout:
+    """A course as data: waypoints (m), named sections and slow-motor zones along the path (arc
+    length, m), walls and steps as boxes, the step risers' arc lengths, the waypoint
+    radius and the trial time limit (s)."""
     waypoints: tuple[tuple[float, float], ...]
     sections: tuple[Zone, ...]
     slow_zones: tuple[Zone, ...]
@@ -74,6 +77,7 @@ class CourseLayout:
 
     @property
     def length_m(self) -> float:
+        """Path length (m)."""
         return float(self.segment_lengths.sum())
 
     def progress(self, xy: np.ndarray) -> np.ndarray:
@@ -136,15 +140,18 @@ class CourseLayout:
 
     @classmethod
     def load(cls, path: Path) -> CourseLayout:
+        """Read a layout JSON file (one clear error naming the file and field otherwise)."""
         from locoadapt.learn.checkpoint import load_json
 
         return cls.from_json(load_json(Path(path), what="course layout"), f"course layout {path}")
 
     def with_slow_performance(self, performance: float) -> CourseLayout:
+        """A copy whose slow zones have motor performance ``performance``."""
         return replace(self, slow_zones=tuple(replace(z, motor_performance=performance)
                                               for z in self.slow_zones))
 
     def with_step_height(self, height_m: float) -> CourseLayout:
+        """A copy whose three steps are each ``height_m`` high."""
         return replace(self, steps=_steps(self._step_start_xy(), height_m))
 
     def _step_start_xy(self) -> tuple[float, float]:
@@ -258,6 +265,7 @@ class CourseTask(Task):
 
 
 def make_course_task(layout: CourseLayout | None = None) -> Task:
+    """The course as a registry task (scene of ``layout``, both modules on)."""
     layout = layout or default_course()
     return CourseTask(name="course", duration_s=layout.max_time_s, reward_weights=WALK_WEIGHTS,
                       boxes=layout.boxes(), uses_modules=MODULES, layout=layout)

@@ -26,6 +26,7 @@ TARGET_TIME_S = 2.0
 
 @dataclass(frozen=True)
 class SteerTask(Task):
+    """The steering task: draws a target heading per rollout from the episode RNG."""
     def episode(self, n_sims: int, rng: np.random.Generator) -> Episode:
         mag = np.deg2rad(rng.uniform(TARGET_MIN_DEG, TARGET_MAX_DEG, n_sims))
         sign = rng.choice([-1.0, 1.0], n_sims)
@@ -33,5 +34,6 @@ class SteerTask(Task):
 
 
 def make_steer_task() -> Task:
+    """The steering task (eq. 8, 10 s, steering module on)."""
     return SteerTask(name="steer", duration_s=10.0, reward_weights=STEER_WEIGHTS,
                      uses_modules=("steer",))

@@ -9,4 +9,5 @@ WALK_WEIGHTS = {"distance": 3.0, "instability": -1.0, "height_error": -3.0, "sli
 
 
 def make_walk_task() -> Task:
+    """The walking task (eq. 7, 6 s, flat ground, no modules)."""
     return Task(name="walk", duration_s=6.0, reward_weights=WALK_WEIGHTS)
