@@ -12,7 +12,8 @@ def fake_summary(values_by_label):
         entry = {"mean": float(v.mean()), "std": float(v.std()), "values": v.tolist()}
         out[label] = {k: entry for k in (
             "cot", "tracking_error", "heading_error", "roll", "tilt", "slippage", "stuck_rate",
-            "completed", "time_to_finish_s", "frequency_straight_hz", "mean_speed_mps")}
+            "completed", "time_to_finish_s", "frequency_straight_hz", "mean_speed_mps",
+            "mean_power_w")}
     return out
 
 

@@ -164,7 +164,8 @@ def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, n
     k0 = int(morf.metrics_start_s * morf.control_rate_hz)
     out = {k: np.zeros(n) for k in ("cot", "tracking_error", "heading_error", "roll", "tilt",
                                     "slippage", "stuck_rate", "completed", "time_to_finish_s",
-                                    "frequency_straight_hz", "mean_speed_mps")}
+                                    "frequency_straight_hz", "mean_speed_mps",
+                                    "mean_power_w")}
     for i in range(n):
         end = t_len if np.isnan(d["finished_at_s"][i]) else min(
             t_len, int(d["finished_at_s"][i] * morf.control_rate_hz))
@@ -173,7 +174,8 @@ def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, n
         duration = (sl.stop - sl.start) * dt
         v = max((s[-1] - s[0]) / duration, 1e-6)
         out["mean_speed_mps"][i] = v
-        out["cot"][i] = d["power_w"][i, sl].mean() / (morf.total_mass_kg * morf.gravity_mps2 * v)
+        out["mean_power_w"][i] = d["power_w"][i, sl].mean()
+        out["cot"][i] = out["mean_power_w"][i] / (morf.total_mass_kg * morf.gravity_mps2 * v)
         out["tracking_error"][i] = d["tracking_error"][i, sl].mean()
         err = np.angle(np.exp(1j * (d["yaw"][i, sl] - d["desired_heading"][i, sl])))
         out["heading_error"][i] = np.abs(err).mean()
@@ -199,7 +201,15 @@ def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, n
 
 SUMMARY_KEYS = ("cot", "tracking_error", "heading_error", "roll", "tilt", "slippage",
                 "stuck_rate", "completed", "time_to_finish_s", "frequency_straight_hz",
-                "mean_speed_mps")
+                "mean_speed_mps", "mean_power_w")
+"""Per-trial metrics over [1.3 s, finish]: CoT = P / (m g v) (P the mean of sum |torque x
+joint speed|, W; v the mean speed along the path, m/s); raw tracking error (rad, mean over
+joints of |applied command - joint position|); heading error (rad, mean |yaw - heading to
+the current waypoint|); mean |roll|, |tilt| (rad); slippage (worst leg's fraction of
+contact time with the foot faster than 0.025 m/s); stuck_rate (fraction of the three step
+risers at which the robot made < 0.02 m progress in some 3 s window); completed (0/1);
+time_to_finish_s; frequency_straight_hz (mean CPG frequency over the last 2 s on the
+straight); mean_speed_mps; mean_power_w."""
 
 
 def summarize(data: dict[str, Any]) -> dict[str, dict[str, float]]:

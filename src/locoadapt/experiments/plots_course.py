@@ -15,12 +15,18 @@ def frequency_error_figure(path: Path, d: dict, layout, label: str) -> Path:
     """Mean +- std over trials of the DIL's filtered error minus beta and of the CPG
     frequency, over time, with the course sections (of trial 0) shaded."""
     t = d["time_s"][0]
+    # a trial counts until it finishes (later samples are masked)
+    fin = np.where(np.isnan(d["finished_at_s"]), np.inf, d["finished_at_s"])
+    live = t[None, :] <= fin[:, None]
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for ax, key, ylabel in ((axes[0], "filtered_error", "filtered tracking error (rad)"),
                             (axes[1], "frequency_hz", "CPG frequency (Hz)")):
-        m, s = d[key].mean(axis=0), d[key].std(axis=0)
-        ax.plot(t, m, color="C0")
-        ax.fill_between(t, m - s, m + s, color="C0", alpha=0.3)
+        v = np.where(live, d[key], np.nan)
+        keep = live.any(axis=0)
+        t_k, v = t[keep], v[:, keep]
+        m, s = np.nanmean(v, axis=0), np.nanstd(v, axis=0)
+        ax.plot(t_k, m, color="C0")
+        ax.fill_between(t_k, m - s, m + s, color="C0", alpha=0.3)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
     sec = d["section"][0]
@@ -32,7 +38,10 @@ def frequency_error_figure(path: Path, d: dict, layout, label: str) -> Path:
                 ax.axvspan(t[idx[0]], t[idx[-1]], color=colors[i], alpha=0.5, lw=0)
             axes[1].text(t[idx[0]], axes[1].get_ylim()[1], z.name, fontsize=7, va="top",
                          rotation=90)
-    axes[0].set_title(f"Course, {label}: {d['x'].shape[0]} trial(s) (Fig. 3C/D)")
+    axes[0].axhline(0.02, color="k", lw=0.8, ls="--")
+    axes[0].text(t[0], 0.0205, "beta", fontsize=7)
+    axes[0].set_title(f"Course, {label}: {d['x'].shape[0]} trial(s), mean +- std until each "
+                      f"finishes (Fig. 3C/D)")
     axes[1].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

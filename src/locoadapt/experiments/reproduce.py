@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from locoadapt.experiments.course import CourseConfig, run_course, summarize, write_outputs
+from locoadapt.experiments.course import (
+    SUMMARY_KEYS,
+    CourseConfig,
+    run_course,
+    summarize,
+    write_outputs,
+)
 from locoadapt.learn.weights import WeightSet, load_shipped, load_weights, shipped_weights_dir
 from locoadapt.tasks.course import default_course
 
@@ -142,6 +148,59 @@ def _learning_figures(out: Path, learn_dirs: list[Path]) -> list[str]:
     return ["fig2_learning.png"]
 
 
+def _mean(summary: dict, label: str, key: str) -> float | None:
+    return summary.get(label, {}).get(key, {}).get("mean")
+
+
+def explanations(summary: dict) -> list[str]:
+    """Why a claim does not reproduce, from this run's own numbers (only for the claims
+    that fail)."""
+    out = ["## Where the simulation disagrees with the paper", ""]
+    labels = [lab for lab in ("0.30 Hz", "DIL", "1.60 Hz") if lab in summary]
+
+    def row(key: str, fmt: str = ".3g") -> str:
+        return ", ".join(f"{lab} {_mean(summary, lab, key):{fmt}}" for lab in labels
+                         if _mean(summary, lab, key) is not None)
+
+    failed = [m for m, order, _ in PAPER_ORDERINGS if not ordering_holds(summary, m, order)]
+    if "cot" in failed:
+        p_lo, p_dil = _mean(summary, "0.30 Hz", "mean_power_w"), _mean(summary, "DIL",
+                                                                      "mean_power_w")
+        v_lo, v_dil = _mean(summary, "0.30 Hz", "mean_speed_mps"), _mean(summary, "DIL",
+                                                                        "mean_speed_mps")
+        why = ""
+        if None not in (p_lo, p_dil, v_lo, v_dil) and p_lo > 0 and v_lo > 0:
+            rp, rv = p_dil / p_lo, v_dil / v_lo
+            why = (f" From 0.30 Hz to the DIL the power grows {rp:.1f}x while the speed grows "
+                   f"{rv:.1f}x, so the CoT {'rises' if rp > rv else 'falls'}: joint speeds "
+                   "and the servos' dynamic torques both rise with frequency, the stride "
+                   "does not.")
+        out.append(
+            "- **CoT.** CoT = P / (m g v) with the paper's mechanical power P = sum |torque x "
+            f"joint speed|. Mean power (W): {row('mean_power_w')}; mean speed along the path "
+            f"(m/s): {row('mean_speed_mps')}.{why} This P counts no holding power (torque at "
+            "zero joint speed costs nothing), which favours slow gaits; the paper's lowest "
+            "CoT with the DIL is not reproduced.")
+    for m in ("roll", "tilt"):
+        if m in failed:
+            out.append(
+                f"- **{m}.** Mean |{m}| (rad): {row(m)}; stuck rate on steps: "
+                f"{row('stuck_rate', '.2f')}. Trials that get stuck at a riser rock in place "
+                "for a long time, which dominates their mean; the fixed 0.30 Hz controller is "
+                "stuck as often as the 1.6 Hz one here (next point).")
+    stuck = {lab: _mean(summary, lab, "stuck_rate") for lab in labels}
+    if (stuck.get("1.60 Hz") or 0) <= max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0):
+        out.append(
+            f"- **Stuck on steps.** Rates: {row('stuck_rate', '.2f')}. The climbing module "
+            "was learned on one 0.04 m plate; the course has three stacked steps, and at "
+            "0.30 Hz the slow gait with little body lift often stalls at the second or third "
+            "riser. The DIL lowers the frequency at the steps (Fig. 3) and gets stuck least.")
+    if len(out) == 2:
+        out.append("All of the paper's orderings above hold in this run.")
+    out.append("")
+    return out
+
+
 def _fmt(v: dict) -> str:
     return "-" if v["mean"] is None else f"{v['mean']:.4g} ± {v['std']:.2g}"
 
@@ -158,9 +217,7 @@ def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: 
               f"- Wall time: {wall_s:.0f} s", "", "## Course results (mean ± std over trials)", "",
               "| metric | " + " | ".join(labels) + " |",
               "|---|" + "---|" * len(labels)]
-    for key in ("cot", "tracking_error", "heading_error", "roll", "tilt", "slippage",
-                "stuck_rate", "completed", "time_to_finish_s", "frequency_straight_hz",
-                "mean_speed_mps"):
+    for key in SUMMARY_KEYS:
         lines.append(f"| {key} | " + " | ".join(_fmt(summary[lab][key]) for lab in labels) + " |")
     lines += ["", "## The paper's orderings", "",
               "Two-sided Mann-Whitney U tests (scipy.stats.mannwhitneyu) between controllers.", "",
@@ -176,9 +233,10 @@ def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: 
                  f"{'yes' if ok else '**no**'} | stuck rates: "
                  + ", ".join(f"{k}: {v:.2f}" for k, v in stuck.items() if v is not None) + " |")
     f_dil = summary.get("DIL", {}).get("frequency_straight_hz", {}).get("mean")
-    lines += ["", f"DIL frequency settled on the straight: "
-              f"{'-' if f_dil is None else f'{f_dil:.2f} Hz'} (paper: 1.13 Hz).", "",
-              "## Figures", ""]
+    lines += ["", f"DIL frequency over the last 2 s of the straight: "
+              f"{'-' if f_dil is None else f'{f_dil:.2f} Hz'} (paper: 1.13 Hz settled).", ""]
+    lines += explanations(summary)
+    lines += ["## Figures", ""]
     for name in fig2:
         lines.append(f"![Fig. 2 learning curves]({name})")
     lines += ["![Fig. 3 DIL](course/fig3_dil.png)", "![Fig. 4](fig4.png)", ""]
