@@ -25,10 +25,10 @@ def test_progress_and_zones():
     c = default_course()
     s = c.progress(np.array([[3.0, 0.2], [c.waypoints[1][0] + 0.7, 2.0]]))
     assert s[0] == pytest.approx(3.0)
-    perf = c.motor_performance(np.array([5.0, 12.5, 13.6]))
+    perf = c.motor_performance(np.array([5.0, 45.5, 46.6]))
     assert perf.tolist() == [1.0, 0.7, 1.0]
-    assert c.motor_performance(np.array([12.5]), reduced=0.5)[0] == 0.5
-    assert [c.sections[i].name for i in c.section_index(np.array([1.0, 11.0, 12.2]))] == \
+    assert c.motor_performance(np.array([45.5]), reduced=0.5)[0] == 0.5
+    assert [c.sections[i].name for i in c.section_index(np.array([1.0, 44.0, 45.2]))] == \
         ["straight", "wall", "slow motors"]
 
 

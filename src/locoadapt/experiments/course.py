@@ -37,7 +37,7 @@ JOINT_NOISE_RAD = 0.0015
 """Std of the joint position read-out noise (rad; about one XM430 encoder count x 1)."""
 
 
-MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean")
+MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean", error_gain=1.0)
 """The DIL on MORF: the paper's gains and beta = 0.02.
 
 - ``delay_steps`` = 4: the system delay Delta_S of the simulated robot (1 tick of command
@@ -45,10 +45,13 @@ MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean")
   of the learned gait at 0.30 Hz.
 - ``error_reduction`` = "mean": the error is the mean absolute error over the 18 joints
   (rad), so beta = 0.02 rad is a per-joint error. With the shipped base pattern the
-  DIL-filtered error on the straight is 0.013 rad at 0.30 Hz and reaches 0.02 rad near
-  1.3 Hz, so the DIL settles near the paper's 1.1 Hz; with the sum (beta 18 x stricter)
-  it could not rise at all. ``python -m locoadapt.experiments.calibrate_dil`` measures both
-  (FACTS.md section 3).
+  DIL-filtered error on the straight is 0.013 rad at 0.30 Hz and the DIL settles at
+  1.60 Hz after about 200 s (40 m). With the sum (beta 18 x stricter) it could not rise at
+  all. ``error_gain`` > 1 (a stricter unit) lowers the settled frequency only slowly while
+  slowing the rise a lot (measured on a 200 m straight: 1.15 -> 1.49 Hz, 1.3 -> 1.38 Hz
+  after 330 s, still rising): the error curve of MORF's learned gait is flat between 1 and
+  1.6 Hz, so the paper's 1.1 Hz is not a usable calibration target here (FACTS.md
+  section 3). ``python -m locoadapt.experiments.calibrate_dil`` measures the curve.
 """
 
 

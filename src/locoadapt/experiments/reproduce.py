@@ -191,10 +191,12 @@ def explanations(summary: dict) -> list[str]:
     stuck = {lab: _mean(summary, lab, "stuck_rate") for lab in labels}
     if (stuck.get("1.60 Hz") or 0) <= max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0):
         out.append(
-            f"- **Stuck on steps.** Rates: {row('stuck_rate', '.2f')}. The climbing module "
-            "was learned on one 0.04 m plate; the course has three stacked steps, and at "
-            "0.30 Hz the slow gait with little body lift often stalls at the second or third "
-            "riser. The DIL lowers the frequency at the steps (Fig. 3) and gets stuck least.")
+            f"- **Stuck on steps.** Rates (fraction of the three risers with a 3 s window of "
+            f"< 0.02 m progress): {row('stuck_rate', '.2f')}; fraction of trials finished: "
+            f"{row('completed', '.2f')}. The climbing module was learned on one 0.04 m plate; "
+            "the course has three stacked steps. The criterion also counts the pauses the "
+            "slow 0.30 Hz gait makes at a riser (0.057 m/s: a hesitation of a few seconds "
+            "is enough), which the paper's visual count would not call stuck.")
     if len(out) == 2:
         out.append("All of the paper's orderings above hold in this run.")
     out.append("")

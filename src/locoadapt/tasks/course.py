@@ -6,11 +6,12 @@ performance drops; walls and steps as boxes. Variants are JSON files in the same
 
 Default layout (metres, robot starts at the origin facing +x):
 
-- 0-12 m: straight start, long enough for the DIL to raise the frequency close to where
-  it settles (the beta-driven rise from 0.30 Hz takes about 100 s on MORF);
-- 10.5-12 m: a wall 0.55 m to the left of the path (walked past);
-- 12-13.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
-- 13.5 m on: turns (left 90 degrees, then on toward the steps);
+- 0-45 m: straight start, long enough for the DIL to settle: the beta-driven rise from
+  0.30 Hz takes about 200 s on MORF and covers about 40 m (measured, see the closing
+  notes / ``tests/experiments/test_course.py``);
+- 43.5-45 m: a wall 0.55 m to the left of the path (walked past);
+- 45-46.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
+- 46.5 m on: turns (left 90 degrees, then on toward the steps);
 - three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then the finish.
 """
 
@@ -50,7 +51,7 @@ class CourseLayout:
     step_positions_m: tuple[float, ...] = ()
     """Arc length of each step's riser along the path (for stuck detection)."""
     waypoint_radius_m: float = 0.3
-    max_time_s: float = 450.0
+    max_time_s: float = 1200.0
 
     def __post_init__(self) -> None:
         if len(self.waypoints) < 2:
@@ -131,7 +132,7 @@ class CourseLayout:
                 steps=tuple(_box(b) for b in d.get("steps", [])),
                 step_positions_m=tuple(map(float, d.get("step_positions_m", []))),
                 waypoint_radius_m=float(d.get("waypoint_radius_m", 0.3)),
-                max_time_s=float(d.get("max_time_s", 450.0)),
+                max_time_s=float(d.get("max_time_s", 1200.0)),
             )
         except KeyError as err:
             raise UserError(f"{source}: missing field {err.args[0]!r}") from None
@@ -185,7 +186,7 @@ def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
 
 def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -> CourseLayout:
     """The default course (see the module docstring)."""
-    straight = 12.0
+    straight = 45.0
     turn_x = straight + 1.5
     waypoints = ((0.0, 0.0), (turn_x, 0.0), (turn_x + 0.7, 0.7), (turn_x + 0.7, 2.2),
                  (turn_x + 0.7, 5.2))
