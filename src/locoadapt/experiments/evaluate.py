@@ -93,11 +93,13 @@ def _figures(task: Task, results: dict[str, RolloutResult], out: Path) -> None:
             with_without_figure(out / "heading_error.png", t, np.abs(err_w), np.abs(err_wo),
                                 "|heading error| (deg)", "Steering: heading error (Fig. 2F)")
         if m == "climb":
-            norm = morf.obstacle_threshold_m * 2
-            rw = np.where(w["range_m"] < 0, norm, w["range_m"]) / norm
-            rwo = np.where(wo["range_m"] < 0, norm, wo["range_m"]) / norm
-            with_without_figure(out / "distance_sensor.png", t, rw, rwo,
-                                "normalised distance", "Climbing: optic distance sensor (Fig. 2J)")
+            # normalised by the flat-ground reading at the standing pose; misses and longer
+            # readings (body pitched up) count as 1
+            ground = morf.flat_ground_range_m
+            rw, rwo = (np.clip(np.where(r < 0, ground, r) / ground, 0.0, 1.0)
+                       for r in (w["range_m"], wo["range_m"]))
+            with_without_figure(out / "distance_sensor.png", t, rw, rwo, "normalised distance",
+                                "Climbing: optic distance sensor (Fig. 2J)")
         sl = slice(3 * leg, 3 * leg + 3)
         joint_pattern_figure(out / f"joint_patterns_{m}.png", t, w["commands"][0, :, sl],
                              wo["commands"][0, :, sl],

@@ -150,3 +150,6 @@ foot_touch_threshold_n = 0.05
 """A foot is in ground contact when its touch sensor reads more than this (N)."""
 desired_body_height_m = 0.11
 """Body height the height-error reward term compares with (the standing height, m)."""
+flat_ground_range_m = (standing_height_m + range_sensor_z_m) * math.hypot(
+    1.0, 1.0 / range_sensor_tan_down)
+"""Front distance sensor reading on flat ground at the standing pose (m), about 0.27 m."""
