@@ -100,7 +100,8 @@ def reproduce_command(args) -> int:
         learn_dirs = []
         print(f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
     trials = 2 if args.quick else 10
-    layout = default_course()
+    # --quick: a smoke test of the whole pipeline on a short course (8 m straight, 300 s)
+    layout = default_course(straight_m=8.0, max_time_s=300.0) if args.quick else default_course()
     results: dict[str, dict[str, Any]] = {}
     for label, mode, f in CONTROLLERS:
         cfg = CourseConfig(controller=mode, frequency_hz=f, trials=trials, seed=0,
@@ -186,8 +187,7 @@ def explanations(summary: dict) -> list[str]:
             out.append(
                 f"- **{m}.** Mean |{m}| (rad): {row(m)}; stuck rate on steps: "
                 f"{row('stuck_rate', '.2f')}. Trials that get stuck at a riser rock in place "
-                "for a long time, which dominates their mean; the fixed 0.30 Hz controller is "
-                "stuck as often as the 1.6 Hz one here (next point).")
+                "for a long time, which dominates their mean (see the std over trials).")
     stuck = {lab: _mean(summary, lab, "stuck_rate") for lab in labels}
     if (stuck.get("1.60 Hz") or 0) <= max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0):
         out.append(

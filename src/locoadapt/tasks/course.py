@@ -184,9 +184,11 @@ def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
     return tuple(out)
 
 
-def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -> CourseLayout:
-    """The default course (see the module docstring)."""
-    straight = 45.0
+def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7,
+                   straight_m: float = 45.0, max_time_s: float = 1200.0) -> CourseLayout:
+    """The default course (see the module docstring); ``straight_m`` is the length of the
+    straight start (the wall is its last 1.5 m)."""
+    straight = straight_m
     turn_x = straight + 1.5
     waypoints = ((0.0, 0.0), (turn_x, 0.0), (turn_x + 0.7, 0.7), (turn_x + 0.7, 2.2),
                  (turn_x + 0.7, 5.2))
@@ -207,6 +209,7 @@ def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7) -
                    rgba=(0.7, 0.7, 0.75, 1.0)),),
         steps=steps,
         step_positions_m=tuple(s_first_riser + i * STEP_TREAD_M for i in range(3)),
+        max_time_s=max_time_s,
     )
 
 
