@@ -108,7 +108,7 @@ def _our_loop(task, sim: BatchSimulation, base: np.ndarray, n_ticks: int,
     return wall, float(obs.body_pos[:, 2].min()), in_ctrl / wall
 
 
-def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
+def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 7,
         threads: tuple[int, ...] = (1, 2), frequency_hz: float = 0.3) -> dict:
     """Measure (a) and (b); returns a dict of the figures (see the module docstring).
 
@@ -137,7 +137,9 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
     loop_best = dict.fromkeys(threads, np.inf)
     ctrl_frac = dict.fromkeys(threads, 0.0)
     raw_min_z = loop_min_z = np.inf
+    paired = []  # per round: loop(max threads) / loop(1 thread), measured back to back
     for _ in range(repeats):
+        walls = {}
         wall, z = _raw_physics(model, cfg, n_ticks, frequency_hz)
         raw_best, raw_min_z = min(raw_best, wall), min(raw_min_z, z)
         for t in raw_mt_best:
@@ -145,9 +147,12 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
                                  _raw_physics_threads(model, cfg, n_ticks, frequency_hz, t))
         for t in threads:
             wall, z, frac = _our_loop(task, sims[t], base, n_ticks, frequency_hz)
+            walls[t] = wall
             if wall < loop_best[t]:
                 loop_best[t], ctrl_frac[t] = wall, frac
             loop_min_z = min(loop_min_z, z)
+        if len(threads) > 1:
+            paired.append(walls[min(threads)] / walls[max(threads)])
     sim_s = n_ticks * cfg.control_period_s
     raw_sim_s_per_s = sim_s / raw_best
     loop = {t: n_sims * sim_s / loop_best[t] for t in threads}
@@ -166,6 +171,8 @@ def run(n_sims: int = 16, duration_s: float = 4.0, repeats: int = 5,
         "ratio_vs_raw_same_threads": {t: v / raw_mt[t] for t, v in loop.items() if t in raw_mt},
         "raw_scaling": raw_mt[max(raw_mt)] / raw_mt[1],
         "scaling": loop[max(threads)] / loop[min(threads)] if len(threads) > 1 else 1.0,
+        "scaling_paired_median": float(np.median(paired)) if paired else 1.0,
+        "scaling_paired_range": (float(min(paired)), float(max(paired))) if paired else (1.0, 1.0),
         "controller_fraction": ctrl_frac,
         "raw_min_height_m": raw_min_z,
         "loop_min_height_m": loop_min_z,
@@ -198,7 +205,11 @@ def format_table(r: dict) -> str:
     same = ", ".join(f"{t} thr {x:.2f}" for t, x in r["ratio_vs_raw_same_threads"].items())
     lines.append(f"(c) our loop / raw physics on the same threads: {same} (target >= 0.8)")
     lines.append(f"(c) scaling {max(r['loop_sim_s_per_s'])} threads / 1 thread: "
-                 f"{r['scaling']:.2f}x (target >= 1.8x); raw physics {r['raw_scaling']:.2f}x")
+                 f"{r['scaling']:.2f}x best-of (target >= 1.8x); "
+                 f"raw physics {r['raw_scaling']:.2f}x")
+    lo, hi = r["scaling_paired_range"]
+    lines.append(f"    paired rounds (1 and {max(r['loop_sim_s_per_s'])} threads back to back): "
+                 f"median {r['scaling_paired_median']:.2f}x, range {lo:.2f}-{hi:.2f}x")
     lines.append(f"    sanity: min body height raw {r['raw_min_height_m']:.3f} m, "
                  f"loop {r['loop_min_height_m']:.3f} m")
     return "\n".join(lines)

@@ -9,14 +9,14 @@ import pytest
 from locoadapt.cli import main
 from locoadapt.experiments.course import MORF_DIL, CourseConfig, run_course
 from locoadapt.learn.weights import load_shipped
-from locoadapt.tasks.course import CourseLayout, Zone
+from locoadapt.tasks.course import CourseLayout, Section, Zone
 
 
 def straight(length_m=60.0, slow_from_m=None, performance=0.7, seconds=30.0):
     zones = () if slow_from_m is None else (
         Zone("slow motors", slow_from_m, length_m, performance),)
     return CourseLayout(waypoints=((0.0, 0.0), (length_m, 0.0)),
-                        sections=(Zone("straight", 0.0, length_m),), slow_zones=zones,
+                        sections=(Section("straight", 0.0, length_m),), slow_zones=zones,
                         max_time_s=seconds)
 
 

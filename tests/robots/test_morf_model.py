@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from locoadapt.experiments.robot_report import foot_positions, leg_lengths_m
 from locoadapt.robots.morf import MJCF_PATH, generate
 from locoadapt.robots.morf import constants as c
 
@@ -11,14 +12,6 @@ from locoadapt.robots.morf import constants as c
 @pytest.fixture(scope="module")
 def model():
     return mujoco.MjModel.from_xml_path(str(MJCF_PATH))
-
-
-def foot_positions(model, qpos_joints):
-    d = mujoco.MjData(model)
-    adr = [model.jnt_qposadr[model.joint(n).id] for n in c.JOINT_NAMES]
-    d.qpos[adr] = qpos_joints
-    mujoco.mj_kinematics(model, d)
-    return np.array([d.site(s).xpos.copy() for s in c.FOOT_SITES])
 
 
 def test_generated_file_in_sync():
@@ -32,13 +25,9 @@ def test_total_mass_matches_real_robot(model):
 
 def test_leg_length_stretched(model):
     """TC axis to foot tip with every joint at 0 (stretched leg): 0.25 m +- 5%."""
-    feet = foot_positions(model, np.zeros(c.N_JOINTS))
-    d = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, d)
-    for leg, foot in zip(c.LEGS, feet, strict=True):
-        tc = d.xpos[model.body(f"{leg}_coxa").id]
-        tip = np.linalg.norm(foot - tc) + c.foot_radius_m
-        assert tip == pytest.approx(0.25, rel=0.05)
+    lengths = leg_lengths_m(model)
+    assert lengths.shape == (len(c.LEGS),)
+    assert np.all(lengths == pytest.approx(0.25, rel=0.05))
 
 
 def test_body_dimensions(model):

@@ -4,38 +4,22 @@ motor_performance, and the frequency-dependent tracking error the DIL exploits."
 import numpy as np
 import pytest
 
+from locoadapt.experiments.robot_report import (
+    held_simulation,
+    peak_ft_speed,
+    tripod_tracking_error_rad,
+)
 from locoadapt.robots.morf import MJCF_PATH
 from locoadapt.robots.morf import constants as c
 from locoadapt.sim.scene import build_model
 from locoadapt.sim.servo import ServoSpec
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
-from locoadapt.tasks.patterns import handmade_tripod_commands
-
-FT = c.JOINTS.index("ft")
 
 
 @pytest.fixture(scope="module")
 def held_sim():
     """Two simulations held in place for the whole test (release never happens)."""
-    model = build_model(MJCF_PATH)
-    return BatchSimulation(model, 2, SimulationConfig(release_time_s=1e9, n_threads=1))
-
-
-def peak_ft_speed(sim, performance):
-    """Step every FT joint from -2.8 rad to 0.1 rad and return the peak speed (rad/s)."""
-    sim.reset()
-    sim.qpos[:, sim._qadr[FT::3]] = -2.8
-    sim.set_motor_performance(performance)
-    cmd = np.tile(c.STANDING_POSE, (sim.n_sims, 1))
-    cmd[:, FT::3] = -2.8
-    for _ in range(30):
-        sim.step(cmd)
-    cmd[:, FT::3] = 0.1
-    peak = np.zeros(sim.n_sims)
-    for _ in range(60):
-        obs = sim.step(cmd)
-        peak = np.maximum(peak, np.abs(obs.joint_vel[:, FT::3]).max(axis=1))
-    return peak
+    return held_simulation(2)
 
 
 def test_no_load_speed_saturates_at_rated_speed(held_sim):
@@ -73,20 +57,8 @@ def test_standing_torques_below_stall():
     assert obs.body_pos[0, 2] > 0.08  # still standing
 
 
-def tracking_error(frequency_hz, seconds=4.0):
-    model = build_model(MJCF_PATH)
-    sim = BatchSimulation(model, 1, SimulationConfig(release_time_s=0.2, n_threads=1))
-    errs = []
-    for k in range(int(seconds * 60)):
-        cmd = handmade_tripod_commands(k / 60, frequency_hz, 1)
-        obs = sim.step(cmd)
-        if k > 60:
-            errs.append(np.abs(sim.ctrl[0, sim._act] - obs.joint_pos[0]).mean())
-    return float(np.mean(errs))
-
-
 def test_fast_pattern_tracked_worse():
     """The same pattern at 1.6 Hz is tracked visibly worse than at 0.3 Hz."""
-    slow, fast = tracking_error(0.3), tracking_error(1.6)
+    slow, fast = tripod_tracking_error_rad(0.3), tripod_tracking_error_rad(1.6)
     assert fast > 2.0 * slow
     assert fast > 0.03   # rad, mean over joints

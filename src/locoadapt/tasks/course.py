@@ -12,7 +12,8 @@ Default layout (metres, robot starts at the origin facing +x):
 - 43.5-45 m: a wall 0.55 m to the left of the path (walked past);
 - 45-46.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
 - 46.5 m on: turns (left 90 degrees, then on toward the steps);
-- three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then the finish.
+- three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then 3.5 m on the top
+  step to the finish, so that the frequency's recovery after the climb shows.
 """
 
 from __future__ import annotations
@@ -29,8 +30,19 @@ from locoadapt.sim.scene import Box
 
 
 @dataclass(frozen=True)
+class Section:
+    """Named along-path interval ``[start_m, end_m)`` (arc length, m): a label for plots
+    and per-section statistics; it changes nothing in the simulation."""
+
+    name: str
+    start_m: float
+    end_m: float
+
+
+@dataclass(frozen=True)
 class Zone:
-    """Along-path interval ``[start_m, end_m)`` with a name and a motor performance."""
+    """Along-path interval ``[start_m, end_m)`` (arc length, m) in which the servos run at
+    ``motor_performance`` (1.0 nominal, 0.7 = 30% slower)."""
 
     name: str
     start_m: float
@@ -44,7 +56,7 @@ class CourseLayout:
     length, m), walls and steps as boxes, the step risers' arc lengths, the waypoint
     radius and the trial time limit (s)."""
     waypoints: tuple[tuple[float, float], ...]
-    sections: tuple[Zone, ...]
+    sections: tuple[Section, ...]
     slow_zones: tuple[Zone, ...]
     walls: tuple[Box, ...] = ()
     steps: tuple[Box, ...] = ()
@@ -126,7 +138,7 @@ class CourseLayout:
         try:
             return cls(
                 waypoints=tuple(tuple(map(float, p)) for p in d["waypoints"]),
-                sections=tuple(Zone(**z) for z in d["sections"]),
+                sections=tuple(Section(**z) for z in d["sections"]),
                 slow_zones=tuple(Zone(**z) for z in d.get("slow_zones", [])),
                 walls=tuple(_box(b) for b in d.get("walls", [])),
                 steps=tuple(_box(b) for b in d.get("steps", [])),
@@ -166,11 +178,13 @@ def _box(d: dict) -> Box:
 
 
 STEP_TREAD_M = 0.6
+FINISH_ON_TOP_M = 3.5
+"""Walking distance on the top step from its riser to the last waypoint (m)."""
 STEP_WIDTH_M = 1.6
 
 
 def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
-           top_length_m: float = 2.0) -> tuple[Box, ...]:
+           top_length_m: float = 4.0) -> tuple[Box, ...]:
     """``n`` stacked steps rising along +y from ``start_xy`` (x centre, y of the first riser)."""
     x, y0 = start_xy
     out = []
@@ -185,25 +199,27 @@ def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
 
 
 def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7,
-                   straight_m: float = 45.0, max_time_s: float = 1200.0) -> CourseLayout:
+                   straight_m: float = 45.0, max_time_s: float = 1400.0) -> CourseLayout:
     """The default course (see the module docstring); ``straight_m`` is the length of the
     straight start (the wall is its last 1.5 m)."""
     straight = straight_m
     turn_x = straight + 1.5
+    riser_y = 3.0
+    finish_y = riser_y + 2 * STEP_TREAD_M + FINISH_ON_TOP_M
     waypoints = ((0.0, 0.0), (turn_x, 0.0), (turn_x + 0.7, 0.7), (turn_x + 0.7, 2.2),
-                 (turn_x + 0.7, 5.2))
+                 (turn_x + 0.7, finish_y))
     lengths = np.linalg.norm(np.diff(np.asarray(waypoints), axis=0), axis=1)
     s_turn_end = float(lengths[:2].sum())
-    riser_y = 3.0
     s_first_riser = s_turn_end + (riser_y - 0.7)
     steps = _steps((turn_x + 0.7, riser_y), step_height_m)
     return CourseLayout(
         waypoints=waypoints,
-        sections=(Zone("straight", 0.0, straight - 1.5), Zone("wall", straight - 1.5, straight),
-                  Zone("slow motors", straight, turn_x), Zone("turn", turn_x, s_turn_end),
-                  Zone("approach", s_turn_end, s_first_riser - 0.3),
-                  Zone("steps", s_first_riser - 0.3, s_first_riser + 2 * STEP_TREAD_M + 0.6),
-                  Zone("finish", s_first_riser + 2 * STEP_TREAD_M + 0.6, 1e9)),
+        sections=(Section("straight", 0.0, straight - 1.5),
+                  Section("wall", straight - 1.5, straight),
+                  Section("slow motors", straight, turn_x), Section("turn", turn_x, s_turn_end),
+                  Section("approach", s_turn_end, s_first_riser - 0.3),
+                  Section("steps", s_first_riser - 0.3, s_first_riser + 2 * STEP_TREAD_M + 0.6),
+                  Section("finish", s_first_riser + 2 * STEP_TREAD_M + 0.6, 1e9)),
         slow_zones=(Zone("slow motors", straight, turn_x, slow_performance),),
         walls=(Box("wall", (straight - 0.75, 0.6, 0.15), (0.75, 0.05, 0.15),
                    rgba=(0.7, 0.7, 0.75, 1.0)),),

@@ -1,0 +1,117 @@
+"""Measured facts of the simulated MORF, next to the real robot's specifications.
+
+Total mass, stretched leg length, servo no-load speed at motor performance 1.0 and 0.7, and
+the joint tracking error of one hand-made tripod pattern at 0.3 Hz and 1.6 Hz (the
+frequency-dependent error the DIL adapts to). The tests in ``tests/sim/test_servo.py`` and
+``tests/robots/test_morf_model.py`` assert on these same functions.
+
+Run: ``python -m locoadapt.experiments.robot_report`` (prints a table, about 5 s).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from locoadapt.robots.morf import MJCF_PATH
+from locoadapt.robots.morf import constants as c
+from locoadapt.sim.scene import build_model
+from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.tasks.patterns import handmade_tripod_commands
+
+FT = c.JOINTS.index("ft")
+
+
+def foot_positions(model: mujoco.MjModel, qpos_joints: np.ndarray) -> np.ndarray:
+    """(6, 3) world positions (m) of the foot sites with the 18 joints at ``qpos_joints``
+    (rad) and the trunk at the model's default pose."""
+    d = mujoco.MjData(model)
+    adr = [model.jnt_qposadr[model.joint(n).id] for n in c.JOINT_NAMES]
+    d.qpos[adr] = qpos_joints
+    mujoco.mj_kinematics(model, d)
+    return np.array([d.site(s).xpos.copy() for s in c.FOOT_SITES])
+
+
+def leg_lengths_m(model: mujoco.MjModel) -> np.ndarray:
+    """(6,) distance (m) from each TC joint to the foot tip's surface, leg stretched (all
+    joints 0): foot-site distance plus the foot sphere's radius."""
+    feet = foot_positions(model, np.zeros(c.N_JOINTS))
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    tc = np.array([d.xpos[model.body(f"{leg}_coxa").id] for leg in c.LEGS])
+    return np.linalg.norm(feet - tc, axis=1) + c.foot_radius_m
+
+
+def held_simulation(n_sims: int = 2) -> BatchSimulation:
+    """MORF held in the air by its weld for the whole run (it is never released)."""
+    return BatchSimulation(build_model(MJCF_PATH), n_sims,
+                           SimulationConfig(release_time_s=1e9, n_threads=1))
+
+
+def peak_ft_speed(sim: BatchSimulation, performance: np.ndarray) -> np.ndarray:
+    """(n_sims,) peak FT joint speed (rad/s, over the six legs) of a no-load step from
+    -2.8 rad to 0.1 rad with motor performance ``performance`` (n_sims,); ``sim`` must be
+    held (see :func:`held_simulation`)."""
+    sim.reset()
+    sim.qpos[:, sim._qadr[FT::3]] = -2.8
+    sim.set_motor_performance(performance)
+    cmd = np.tile(c.STANDING_POSE, (sim.n_sims, 1))
+    cmd[:, FT::3] = -2.8
+    for _ in range(30):
+        sim.step(cmd)
+    cmd[:, FT::3] = 0.1
+    peak = np.zeros(sim.n_sims)
+    for _ in range(60):
+        obs = sim.step(cmd)
+        peak = np.maximum(peak, np.abs(obs.joint_vel[:, FT::3]).max(axis=1))
+    return peak
+
+
+def tripod_tracking_error_rad(frequency_hz: float, seconds: float = 4.0) -> float:
+    """Mean over joints and ticks (after the first second) of |command - joint position|
+    (rad) of the hand-made tripod pattern at ``frequency_hz``, walking on flat ground."""
+    sim = BatchSimulation(build_model(MJCF_PATH), 1,
+                          SimulationConfig(release_time_s=0.2, n_threads=1))
+    errs = []
+    for k in range(int(seconds * 60)):
+        obs = sim.step(handmade_tripod_commands(k / 60, frequency_hz, 1))
+        if k > 60:
+            errs.append(np.abs(sim.ctrl[0, sim._act] - obs.joint_pos[0]).mean())
+    return float(np.mean(errs))
+
+
+def measure() -> dict[str, float]:
+    """All the figures, keyed by name with the unit in the key."""
+    model = build_model(MJCF_PATH)
+    sim = held_simulation(2)
+    nominal, slow = peak_ft_speed(sim, np.array([1.0, 0.7]))
+    return {
+        "total_mass_kg": float(np.sum(model.body_mass)),
+        "leg_length_m": float(leg_lengths_m(model).mean()),
+        "no_load_speed_radps": float(nominal),
+        "no_load_speed_0.7_radps": float(slow),
+        "speed_ratio_0.7": float(slow / nominal),
+        "tracking_error_0.3hz_rad": tripod_tracking_error_rad(0.3),
+        "tracking_error_1.6hz_rad": tripod_tracking_error_rad(1.6),
+    }
+
+
+def main() -> None:
+    """Print the measured figures next to the real robot's."""
+    m = measure()
+    spec = {
+        "total_mass_kg": f"{c.total_mass_kg} (real MORF)",
+        "leg_length_m": "0.25 (real MORF)",
+        "no_load_speed_radps": f"{c.no_load_speed_radps:.2f} (XM430-W350 at 12 V)",
+        "no_load_speed_0.7_radps": f"{0.7 * c.no_load_speed_radps:.2f} (0.7 x rated)",
+        "speed_ratio_0.7": "0.7",
+        "tracking_error_0.3hz_rad": "-",
+        "tracking_error_1.6hz_rad": "> 2 x the 0.3 Hz error (test)",
+    }
+    print(f"{'quantity':<28}{'simulated':>12}   specification")
+    for k, v in m.items():
+        print(f"{k:<28}{v:>12.4f}   {spec[k]}")
+
+
+if __name__ == "__main__":
+    main()
