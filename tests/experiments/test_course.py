@@ -73,7 +73,24 @@ def test_course_command_outputs(tmp_path, capsys):
     rows = (out / "timeseries.csv").read_text().splitlines()
     assert len(rows) - 1 == 2 * 8 * 60                    # every control tick of 2 trials
     assert (out / "fig3_dil.png").stat().st_size > 10_000
+    assert (out / "fig3_dil_by_position.png").stat().st_size > 10_000
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
     assert main(["course", "--layout", str(bad), "--out", str(out)]) == 2
     assert "bad.json" in capsys.readouterr().err
+
+
+def test_progress_profile_bins_by_position_until_finish():
+    """Synthetic: trial 0 walks 0 -> 2 m with frequency = 1 + progress; trial 1 stops at
+    1 m with frequency 5 and finishes at t = 1 s (later samples ignored)."""
+    from locoadapt.experiments.plots_course import progress_profile
+
+    t = np.linspace(0.0, 2.0, 201)
+    prog = np.stack([t, np.minimum(t, 1.0)])
+    freq = np.stack([1.0 + t, np.where(t <= 1.0, 5.0, 99.0)])
+    d = {"time_s": np.stack([t, t]), "progress_m": prog, "frequency_hz": freq,
+         "finished_at_s": np.array([np.nan, 1.0])}
+    prof = progress_profile(d, "frequency_hz", np.array([0.0, 1.0, 2.0]))
+    assert prof[0] == pytest.approx([1.495, 2.495], abs=0.01)
+    assert prof[1, 0] == pytest.approx(5.0)
+    assert np.isnan(prof[1, 1]) or prof[1, 1] == pytest.approx(5.0)

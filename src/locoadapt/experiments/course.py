@@ -251,10 +251,15 @@ def write_outputs(out: Path, results: dict[str, dict[str, Any]], layout: CourseL
                              f"{x:.3f}", f"{y:.3f}", f"{mp:.2f}"]
                             for ts, f, te, fe, sec, x, y, mp in cols)
     (out / "layout.json").write_text(json.dumps(layout.to_json(), indent=2))
-    from locoadapt.experiments.plots_course import frequency_error_figure
+    from locoadapt.experiments.plots_course import (
+        frequency_by_progress_figure,
+        frequency_error_figure,
+    )
 
     for label, d in results.items():
         frequency_error_figure(out / f"fig3_{_slug(label)}.png", d, layout, label)
+        frequency_by_progress_figure(out / f"fig3_{_slug(label)}_by_position.png", d, layout,
+                                     label)
 
 
 def _slug(label: str) -> str:

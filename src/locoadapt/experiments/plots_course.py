@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -43,6 +44,72 @@ def frequency_error_figure(path: Path, d: dict, layout, label: str) -> Path:
     axes[0].set_title(f"Course, {label}: {d['x'].shape[0]} trial(s), mean +- std until each "
                       f"finishes (Fig. 3C/D)")
     axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def progress_profile(d: dict, key: str, edges_m: np.ndarray) -> np.ndarray:
+    """(n_trials, n_bins) mean of ``d[key]`` per trial over the samples whose path progress
+    falls in each bin of ``edges_m`` (m), up to the trial's finish; NaN where a trial never
+    was in a bin."""
+    n, t_len = d[key].shape
+    t = d["time_s"][0]
+    fin = np.where(np.isnan(d["finished_at_s"]), np.inf, d["finished_at_s"])
+    out = np.full((n, len(edges_m) - 1), np.nan)
+    for i in range(n):
+        live = t <= fin[i]
+        b = np.digitize(d["progress_m"][i, live], edges_m) - 1
+        ok = (b >= 0) & (b < len(edges_m) - 1)
+        sums = np.bincount(b[ok], weights=d[key][i, live][ok], minlength=len(edges_m) - 1)
+        counts = np.bincount(b[ok], minlength=len(edges_m) - 1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[i] = np.where(counts > 0, sums / counts, np.nan)
+    return out
+
+
+def frequency_by_progress_figure(path: Path, d: dict, layout, label: str,
+                                 bin_m: float = 0.1, zoom_from_m: float | None = None) -> Path:
+    """CPG frequency and filtered error against the distance along the path (m), mean +- std
+    over trials (each until it finishes), with the sections shaded at their true places:
+    whole course on the left, the part from the wall on (``zoom_from_m``) on the right."""
+    end = layout.length_m
+    edges = np.arange(0.0, end + bin_m, bin_m)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    if zoom_from_m is None:
+        zoom_from_m = max(0.0, layout.sections[1].start_m - 1.0) if len(layout.sections) > 1 \
+            else 0.0
+    fig, axes = plt.subplots(2, 2, figsize=(11, 5.5), sharey="row",
+                             gridspec_kw={"width_ratios": (1.0, 1.6)})
+    colors = plt.cm.Pastel1(np.linspace(0, 1, len(layout.sections)))
+    for row, (key, ylabel) in enumerate((("frequency_hz", "CPG frequency (Hz)"),
+                                         ("filtered_error", "filtered error (rad)"))):
+        prof = progress_profile(d, key, edges)
+        with warnings.catch_warnings():  # bins no trial reached: mean of empty slice
+            warnings.simplefilter("ignore", category=RuntimeWarning)
+            m, s = np.nanmean(prof, axis=0), np.nanstd(prof, axis=0)
+        for col, (lo, hi) in enumerate(((0.0, end), (zoom_from_m, end))):
+            ax = axes[row, col]
+            for i, z in enumerate(layout.sections):
+                a, b = max(z.start_m, lo), min(z.end_m, hi)
+                if b > a:
+                    ax.axvspan(a, b, color=colors[i], alpha=0.5, lw=0)
+                    if row == 0 and col == 1:
+                        ax.text(a, 1.0, z.name, transform=ax.get_xaxis_transform(),
+                                fontsize=7, va="top", rotation=90)
+            ax.plot(centres, m, color="C0")
+            ax.fill_between(centres, m - s, m + s, color="C0", alpha=0.3)
+            if key == "filtered_error":
+                ax.axhline(0.02, color="k", lw=0.8, ls="--")
+            ax.set_xlim(lo, hi)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(ylabel)
+            if row == 1:
+                ax.set_xlabel("distance along the path (m)")
+    fig.suptitle(f"Course, {label}: {d['x'].shape[0]} trial(s), mean +- std over trials by "
+                 f"position on the course (beta dashed)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -188,15 +188,24 @@ def explanations(summary: dict) -> list[str]:
                 f"- **{m}.** Mean |{m}| (rad): {row(m)}; stuck rate on steps: "
                 f"{row('stuck_rate', '.2f')}. Trials that get stuck at a riser rock in place "
                 "for a long time, which dominates their mean (see the std over trials).")
+    if "heading_error" in failed:
+        out.append(
+            f"- **Heading error.** Mean |heading error| (rad): {row('heading_error')}; mean "
+            f"speed (m/s): {row('mean_speed_mps')}. The steering module corrects the heading "
+            "by a fixed amount per step, so a gait with more steps per second turns back onto "
+            "the path sooner after each disturbance; the paper's lowest error with the DIL "
+            "needs its smaller tracking error to outweigh that, which it does not here.")
     stuck = {lab: _mean(summary, lab, "stuck_rate") for lab in labels}
+    v = _mean(summary, "0.30 Hz", "mean_speed_mps")
+    v_slow = "-" if v is None else f"{v:.3f}"
     if (stuck.get("1.60 Hz") or 0) <= max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0):
         out.append(
             f"- **Stuck on steps.** Rates (fraction of the three risers with a 3 s window of "
             f"< 0.02 m progress): {row('stuck_rate', '.2f')}; fraction of trials finished: "
             f"{row('completed', '.2f')}. The climbing module was learned on one 0.04 m plate; "
             "the course has three stacked steps. The criterion also counts the pauses the "
-            "slow 0.30 Hz gait makes at a riser (0.057 m/s: a hesitation of a few seconds "
-            "is enough), which the paper's visual count would not call stuck.")
+            f"slow 0.30 Hz gait makes at a riser ({v_slow} m/s on average: a hesitation of a "
+            "few seconds is enough), which the paper's visual count would not call stuck.")
     if len(out) == 2:
         out.append("All of the paper's orderings above hold in this run.")
     out.append("")
@@ -241,7 +250,9 @@ def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: 
     lines += ["## Figures", ""]
     for name in fig2:
         lines.append(f"![Fig. 2 learning curves]({name})")
-    lines += ["![Fig. 3 DIL](course/fig3_dil.png)", "![Fig. 4](fig4.png)", ""]
+    lines += ["![Fig. 3 DIL](course/fig3_dil.png)",
+              "![Fig. 3 DIL by position on the course](course/fig3_dil_by_position.png)",
+              "![Fig. 4](fig4.png)", ""]
     lines += ["Raw data: `course/summary.json`, `course/timeseries.csv`.", ""]
     return "\n".join(lines)
 

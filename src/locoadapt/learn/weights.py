@@ -82,10 +82,13 @@ class WeightSet:
 
 
 def load_weights(path: Path | str) -> WeightSet:
-    """Read a weights file; :class:`UserError` naming the file and field if it is wrong."""
+    """Read a weights file, or the ``weights.json`` of a run directory (``combined.json`` in
+    a directory of shipped weights); :class:`UserError` naming the file and field if it is
+    wrong."""
     path = Path(path)
     if path.is_dir():
-        path = path / "weights.json"
+        run_file, shipped = path / "weights.json", path / "combined.json"
+        path = shipped if not run_file.exists() and shipped.exists() else run_file
     d = load_json(path, what="weights")
 
     def bad(field_: str, expected: str) -> UserError:

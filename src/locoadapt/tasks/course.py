@@ -12,8 +12,8 @@ Default layout (metres, robot starts at the origin facing +x):
 - 43.5-45 m: a wall 0.55 m to the left of the path (walked past);
 - 45-46.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
 - 46.5 m on: turns (left 90 degrees, then on toward the steps);
-- three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, then 3.5 m on the top
-  step to the finish, so that the frequency's recovery after the climb shows.
+- three steps of 0.04 m each (0.04, 0.08, 0.12 m), 0.6 m treads, 3 m wide, then 3.5 m on
+  the top step to the finish, so that the frequency's recovery after the climb shows.
 """
 
 from __future__ import annotations
@@ -180,7 +180,11 @@ def _box(d: dict) -> Box:
 STEP_TREAD_M = 0.6
 FINISH_ON_TOP_M = 3.5
 """Walking distance on the top step from its riser to the last waypoint (m)."""
-STEP_WIDTH_M = 1.6
+STEP_WIDTH_M = 3.0
+"""Width of the steps across the path (m). A robot pushing against a riser slides
+sideways (0.8-1.3 m in several trials); on 1.6 m wide steps that carried it to a side
+edge, where its outer legs hung off and it stayed stuck for the rest of the trial, an
+artefact of the course's width rather than of climbing."""
 
 
 def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
