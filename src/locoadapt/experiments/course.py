@@ -244,9 +244,13 @@ def write_outputs(out: Path, results: dict[str, dict[str, Any]], layout: CourseL
         for label, d in results.items():
             n, t = d["x"].shape
             for i in range(n):
-                cols = zip(d["time_s"][i], d["frequency_hz"][i], d["tracking_error"][i],
-                           d["filtered_error"][i], names[d["section"][i]], d["x"][i], d["y"][i],
-                           d["motor_performance"][i], strict=True)
+                # a trial's rows end when it finishes (the batch runs on for the others)
+                stop = t if np.isnan(d["finished_at_s"][i]) else min(
+                    t, int(round(d["finished_at_s"][i] * morf.control_rate_hz)))
+                cols = zip(*(d[k][i, :stop] for k in ("time_s", "frequency_hz",
+                                                     "tracking_error", "filtered_error")),
+                           names[d["section"][i, :stop]], d["x"][i, :stop], d["y"][i, :stop],
+                           d["motor_performance"][i, :stop], strict=True)
                 w.writerows([label, i, f"{ts:.4f}", f"{f:.4f}", f"{te:.5f}", f"{fe:.5f}", sec,
                              f"{x:.3f}", f"{y:.3f}", f"{mp:.2f}"]
                             for ts, f, te, fe, sec, x, y, mp in cols)
