@@ -188,7 +188,7 @@ artefact of the course's width rather than of climbing."""
 
 
 def _steps(start_xy: tuple[float, float], height_m: float, n: int = 3,
-           top_length_m: float = 4.0) -> tuple[Box, ...]:
+           top_length_m: float = FINISH_ON_TOP_M + 0.5) -> tuple[Box, ...]:
     """``n`` stacked steps rising along +y from ``start_xy`` (x centre, y of the first riser)."""
     x, y0 = start_xy
     out = []
