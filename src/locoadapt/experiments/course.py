@@ -316,8 +316,9 @@ def demo_command(args) -> int:
     for i, z in enumerate(layout.sections):
         m = data["section"][0] == i
         if m.any():
-            table.add_row(f"  frequency in '{z.name}' (Hz, mean)",
-                          f"{data['frequency_hz'][0, m].mean():.2f}")
+            f = data["frequency_hz"][0, m]
+            table.add_row(f"  frequency in '{z.name}' (Hz, mean; min-max)",
+                          f"{f.mean():.2f}; {f.min():.2f}-{f.max():.2f}")
     table.add_row("cost of transport", f"{tm['cot'][0]:.2f}")
     table.add_row("tracking error (rad, raw mean)", f"{tm['tracking_error'][0]:.4f}")
     fin = tm["time_to_finish_s"][0]
