@@ -44,14 +44,13 @@ MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean", error_gain=1.0)
   latency + about 3 ticks of servo lag): the delay that minimises the forward-model error
   of the learned gait at 0.30 Hz.
 - ``error_reduction`` = "mean": the error is the mean absolute error over the 18 joints
-  (rad), so beta = 0.02 rad is a per-joint error. With the shipped base pattern the
-  DIL-filtered error on the straight is 0.013 rad at 0.30 Hz and the DIL settles at
-  1.60 Hz after about 200 s (40 m). With the sum (beta 18 x stricter) it could not rise at
-  all. ``error_gain`` > 1 (a stricter unit) lowers the settled frequency only slowly while
-  slowing the rise a lot (measured on a 200 m straight: 1.15 -> 1.49 Hz, 1.3 -> 1.38 Hz
-  after 330 s, still rising): the error curve of MORF's learned gait is flat between 1 and
-  1.6 Hz, so the paper's 1.1 Hz is not a usable calibration target here (FACTS.md
-  section 3). ``python -m locoadapt.experiments.calibrate_dil`` measures the curve.
+  (rad), so beta = 0.02 rad is a per-joint error. With the shipped weights the
+  DIL-filtered error walking straight at fixed frequencies is 0.011 rad at 0.30 Hz,
+  0.018 at 1.1 Hz, 0.023 at 1.3 Hz and 0.031 at 1.6 Hz, so the error reaches beta near
+  1.2 Hz; on the course the DIL settles at 1.32 Hz after about 170 s (the paper: 1.13 Hz).
+  With the sum (beta 18 x stricter) it could not rise at all. ``error_gain`` stays 1
+  (FACTS.md section 3); ``python -m locoadapt.experiments.calibrate_dil`` measures the
+  curve and the settled frequency for other gains.
 """
 
 
@@ -196,7 +195,7 @@ def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, n
         out["stuck_rate"][i] = stuck / max(len(layout.step_positions_m), 1)
         out["completed"][i] = float(not np.isnan(d["finished_at_s"][i]))
         out["time_to_finish_s"][i] = d["finished_at_s"][i]
-        straight = (d["section"][i] == 0) & (np.arange(t_len) * dt > 5.0)
+        straight = (d["section"][i] == 0) & (np.arange(t_len) * dt > 5.0) & (np.arange(t_len) < end)
         out["frequency_straight_hz"][i] = (d["frequency_hz"][i, straight][-120:].mean()
                                            if straight.any() else np.nan)
     return out

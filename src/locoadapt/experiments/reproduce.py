@@ -189,23 +189,37 @@ def explanations(summary: dict) -> list[str]:
                 f"{row('stuck_rate', '.2f')}. Trials that get stuck at a riser rock in place "
                 "for a long time, which dominates their mean (see the std over trials).")
     if "heading_error" in failed:
+        he = {lab: _mean(summary, lab, "heading_error") for lab in labels}
+        best = min((lab for lab in labels if he[lab] is not None), key=lambda k: he[k])
+        if best == "0.30 Hz":
+            why = ("The steering module was learned at 0.30 Hz, the frequency at which the "
+                   "servos reproduce its pattern most faithfully (lowest tracking error); at "
+                   "higher frequencies they lag and the correction it makes per step shrinks.")
+        else:
+            why = ("The steering module corrects the heading by a fixed amount per step, so a "
+                   "gait with more steps per second turns back onto the path sooner.")
         out.append(
-            f"- **Heading error.** Mean |heading error| (rad): {row('heading_error')}; mean "
-            f"speed (m/s): {row('mean_speed_mps')}. The steering module corrects the heading "
-            "by a fixed amount per step, so a gait with more steps per second turns back onto "
-            "the path sooner after each disturbance; the paper's lowest error with the DIL "
-            "needs its smaller tracking error to outweigh that, which it does not here.")
+            f"- **Heading error.** Mean |heading error| (rad): {row('heading_error')}; lowest "
+            f"with {best}. {why} The paper's lowest error with the DIL is not reproduced.")
     stuck = {lab: _mean(summary, lab, "stuck_rate") for lab in labels}
     v = _mean(summary, "0.30 Hz", "mean_speed_mps")
     v_slow = "-" if v is None else f"{v:.3f}"
     if (stuck.get("1.60 Hz") or 0) <= max(stuck.get("DIL") or 0, stuck.get("0.30 Hz") or 0):
-        out.append(
-            f"- **Stuck on steps.** Rates (fraction of the three risers with a 3 s window of "
-            f"< 0.02 m progress): {row('stuck_rate', '.2f')}; fraction of trials finished: "
-            f"{row('completed', '.2f')}. The climbing module was learned on one 0.04 m plate; "
-            "the course has three stacked steps. The criterion also counts the pauses the "
-            f"slow 0.30 Hz gait makes at a riser ({v_slow} m/s on average: a hesitation of a "
-            "few seconds is enough), which the paper's visual count would not call stuck.")
+        if not any(stuck.values()):
+            out.append(
+                f"- **Stuck on steps.** No controller got stuck at any riser (3 s windows of "
+                f"< 0.02 m progress); fraction of trials finished: {row('completed', '.2f')}. "
+                "The paper's 1.6 Hz robot got stuck in 66.67% of climbs; the simulated MORF "
+                "climbs the 0.04 m steps at 1.6 Hz too, so that contrast is not reproduced.")
+        else:
+            out.append(
+                f"- **Stuck on steps.** Rates (fraction of the three risers with a 3 s window "
+                f"of < 0.02 m progress): {row('stuck_rate', '.2f')}; fraction of trials "
+                f"finished: {row('completed', '.2f')}. The climbing module was learned on one "
+                "0.04 m plate; the course has three stacked steps. The criterion also counts "
+                f"the pauses the slow 0.30 Hz gait makes at a riser ({v_slow} m/s on average: "
+                "a hesitation of a few seconds is enough), which the paper's visual count "
+                "would not call stuck.")
     if len(out) == 2:
         out.append("All of the paper's orderings above hold in this run.")
     out.append("")

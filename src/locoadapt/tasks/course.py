@@ -7,8 +7,7 @@ performance drops; walls and steps as boxes. Variants are JSON files in the same
 Default layout (metres, robot starts at the origin facing +x):
 
 - 0-45 m: straight start, long enough for the DIL to settle: the beta-driven rise from
-  0.30 Hz takes about 200 s on MORF and covers about 40 m (measured, see the closing
-  notes / ``tests/experiments/test_course.py``);
+  0.30 Hz to 1.32 Hz takes about 170 s on MORF (measured, ``locoadapt reproduce``);
 - 43.5-45 m: a wall 0.55 m to the left of the path (walked past);
 - 45-46.5 m: the slow-motor zone, motor performance 0.7 (30% slower servos) for 1.5 m;
 - 46.5 m on: turns (left 90 degrees, then on toward the steps);

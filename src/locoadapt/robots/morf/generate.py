@@ -90,7 +90,7 @@ def morf_xml() -> str:
       <geom type="capsule" size="0.008" rgba="0.2 0.2 0.25 1"/>
     </default>
     <default class="foot">
-      <geom type="sphere" size="{c.foot_radius_m}" mass="0.001" condim="4"
+      <geom type="sphere" size="{c.foot_radius_m}" mass="0.001" condim="3"
             friction="{c.foot_friction} 0.01 0.0005" rgba="0.1 0.1 0.1 1"/>
     </default>
     <default class="foot_site">

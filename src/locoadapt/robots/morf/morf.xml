@@ -20,7 +20,7 @@
       <geom type="capsule" size="0.008" rgba="0.2 0.2 0.25 1"/>
     </default>
     <default class="foot">
-      <geom type="sphere" size="0.009" mass="0.001" condim="4"
+      <geom type="sphere" size="0.009" mass="0.001" condim="3"
             friction="1.0 0.01 0.0005" rgba="0.1 0.1 0.1 1"/>
     </default>
     <default class="foot_site">
