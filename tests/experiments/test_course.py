@@ -96,3 +96,25 @@ def test_progress_profile_bins_by_position_until_finish():
     assert prof[0] == pytest.approx([1.495, 2.495], abs=0.01)
     assert prof[1, 0] == pytest.approx(5.0)
     assert np.isnan(prof[1, 1]) or prof[1, 1] == pytest.approx(5.0)
+
+
+def test_metrics_ignore_what_a_finished_robot_does_afterwards(weights):
+    """The batch runs on after a trial finishes; samples after its finish must not change
+    its metrics (here: a robot that wanders back onto the straight at another frequency)."""
+    from locoadapt.experiments.course import finish_tick, trial_metrics
+
+    layout = straight(seconds=8.0)
+    d = run_course(CourseConfig(controller="dil", trials=1, threads=1), weights, layout,
+                   progress=False)
+    before = trial_metrics(d, layout)
+    t_len = d["x"].shape[1]
+    d["finished_at_s"] = np.array([6.0])
+    cut = finish_tick(d, 0)
+    assert cut == 360 < t_len
+    reference = trial_metrics(d, layout)
+    d["frequency_hz"][0, cut:] = 9.9
+    d["roll"][0, cut:] = 3.0
+    after = trial_metrics(d, layout)
+    for key in ("frequency_straight_hz", "roll", "cot", "tracking_error", "heading_error"):
+        assert after[key][0] == reference[key][0], key
+    assert before["frequency_straight_hz"][0] != pytest.approx(9.9)

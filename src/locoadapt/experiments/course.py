@@ -159,6 +159,15 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     return data
 
 
+def finish_tick(d: dict[str, np.ndarray], i: int) -> int:
+    """Number of recorded ticks of trial ``i`` up to its finish (all of them if unfinished):
+    the batch runs on for the other trials, and what a finished robot does then is not part
+    of its trial."""
+    t_len = d["x"].shape[1]
+    fin = d["finished_at_s"][i]
+    return t_len if np.isnan(fin) else min(t_len, int(fin * morf.control_rate_hz))
+
+
 def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, np.ndarray]:
     """Per-trial metrics over [1.3 s, finish] (or the whole trial if unfinished)."""
     n, t_len = d["x"].shape
@@ -169,8 +178,7 @@ def trial_metrics(d: dict[str, np.ndarray], layout: CourseLayout) -> dict[str, n
                                     "frequency_straight_hz", "mean_speed_mps",
                                     "mean_power_w")}
     for i in range(n):
-        end = t_len if np.isnan(d["finished_at_s"][i]) else min(
-            t_len, int(d["finished_at_s"][i] * morf.control_rate_hz))
+        end = finish_tick(d, i)
         sl = slice(k0, max(end, k0 + 2))
         s = d["progress_m"][i, sl]
         duration = (sl.stop - sl.start) * dt
@@ -241,11 +249,9 @@ def write_outputs(out: Path, results: dict[str, dict[str, Any]], layout: CourseL
                     "filtered_error", "section", "x", "y", "motor_performance"])
         names = np.array([z.name for z in layout.sections])
         for label, d in results.items():
-            n, t = d["x"].shape
+            n = d["x"].shape[0]
             for i in range(n):
-                # a trial's rows end when it finishes (the batch runs on for the others)
-                stop = t if np.isnan(d["finished_at_s"][i]) else min(
-                    t, int(round(d["finished_at_s"][i] * morf.control_rate_hz)))
+                stop = finish_tick(d, i)
                 cols = zip(*(d[k][i, :stop] for k in ("time_s", "frequency_hz",
                                                      "tracking_error", "filtered_error")),
                            names[d["section"][i, :stop]], d["x"][i, :stop], d["y"][i, :stop],
