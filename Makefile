@@ -3,13 +3,20 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+# The exact versions the test suite passed with (all extras), made by `make lock`.
+LOCK := requirements/lock.txt
+LOCK_EXTRAS := --extra test --extra video --extra hardware --extra gym
+UV_VERSION := 0.13.15
+# `make test-latest`: the newest releases, no lock, in a venv of its own.
+LATEST := .venv-latest
 
-.PHONY: demo test bench lint clean weights reproduce
+.PHONY: demo test test-latest bench lint lock clean weights reproduce
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,video]'
+	$(PY) -m pip install --quiet -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -17,6 +24,22 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
+
+# The same suite against the newest release of every dependency (finds a breaking upstream
+# release before it reaches the lock). Upgrades .venv-latest eagerly on every call.
+test-latest:
+	test -x $(LATEST)/bin/python || $(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager \
+	    -e '.[test,video,hardware,gym]'
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(LATEST)/bin/python -m pytest -q
+
+# Re-resolve the lock to the newest releases; then run `make test` and commit the lock.
+lock: $(STAMP)
+	$(PY) -m pip install --quiet uv==$(UV_VERSION)
+	$(VENV)/bin/uv pip compile pyproject.toml $(LOCK_EXTRAS) --universal \
+	    --fork-strategy fewest --python-version 3.11 --upgrade --quiet -o $(LOCK)
+	@echo "$(LOCK) refreshed; run 'make test' before committing it"
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
@@ -35,4 +58,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(LATEST) build *.egg-info src/*.egg-info .pytest_cache .ruff_cache

@@ -3,12 +3,19 @@
 Run from the repository root: ``PYTHONPATH=src python benchmarks/run_all.py [NAME ...]``
 (optional names select modules, e.g. ``sim controller``). A module may provide
 ``format_table(result)``; otherwise the result is printed as a table of its rows/keys.
+
+Before it starts, it says how long the run is expected to take, and while a benchmark
+runs a progress bar shows its elapsed time against its expected time. The expected times
+are those of the last run on this machine (``runs/bench/durations.json``), else
+:data:`EXPECTED_S`.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -19,6 +26,38 @@ if str(HERE) not in sys.path:
 SRC = HERE.parent / "src"
 if SRC.is_dir() and str(SRC) not in sys.path:
     sys.path.insert(1, str(SRC))
+
+
+EXPECTED_S = {"bench_bus": 25.0, "bench_controller": 12.0, "bench_hil": 45.0,
+              "bench_learning": 25.0, "bench_sim": 50.0, "bench_sweep": 240.0}
+"""Seconds each benchmark took on an idle 2-core machine (`make bench`, measured); a
+benchmark not listed is expected to take 30 s."""
+
+DURATIONS = HERE.parent / "runs" / "bench" / "durations.json"
+
+
+def expected_durations(names: list[str]) -> dict[str, float]:
+    """Expected seconds per benchmark: the last run's on this machine, else EXPECTED_S."""
+    try:
+        last = {k: float(v) for k, v in json.loads(DURATIONS.read_text()).items()}
+    except (OSError, ValueError, TypeError, AttributeError):
+        last = {}
+    return {n: last.get(n, EXPECTED_S.get(n, 30.0)) for n in names}
+
+
+def _save_durations(measured: dict[str, float]) -> None:
+    try:
+        old = json.loads(DURATIONS.read_text()) if DURATIONS.exists() else {}
+        DURATIONS.parent.mkdir(parents=True, exist_ok=True)
+        tmp = DURATIONS.with_suffix(".tmp")
+        tmp.write_text(json.dumps({**old, **measured}, indent=1, sort_keys=True))
+        tmp.replace(DURATIONS)
+    except (OSError, ValueError):
+        pass                     # the estimate is a convenience, never a reason to fail
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
 
 
 def discover() -> list[str]:
@@ -59,22 +98,59 @@ def main(argv: list[str] | None = None) -> int:
             print(f"unknown benchmarks {sorted(unknown)}; available: {names}", file=sys.stderr)
             return 2
         names = [n for n in names if n in wanted]
-    failed = []
-    for name in names:
-        print(f"=== {name} ===", flush=True)
+    expected = expected_durations(names)
+    print(f"{len(names)} benchmarks, expected to take about {_minutes(sum(expected.values()))} "
+          f"in all ({', '.join(f'{n[6:]} {_minutes(t)}' for n, t in expected.items())})",
+          flush=True)
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console()
+    failed, measured = [], {}
+    done_s, total_s = 0.0, sum(expected.values())
+    for i, name in enumerate(names, 1):
+        print(f"=== {name} ({i}/{len(names)}, expected {_minutes(expected[name])}) ===",
+              flush=True)
         t0 = time.perf_counter()
-        try:
-            mod = importlib.import_module(name)
-            if not hasattr(mod, "run"):
-                print("(no run() function; skipped)\n")
-                continue
-            result = mod.run()
-            fmt = getattr(mod, "format_table", None)
-            print(fmt(result) if callable(fmt) else format_result(result))
-        except Exception:  # one broken benchmark must not hide the others
-            traceback.print_exc()
-            failed.append(name)
-        print(f"({time.perf_counter() - t0:.1f} s)\n", flush=True)
+        stop = threading.Event()
+        progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                            TimeElapsedColumn(), TextColumn("{task.fields[left]}"),
+                            console=console, transient=True, disable=not console.is_terminal)
+        task = progress.add_task(name, total=expected[name], left="")
+
+        def tick(task=task, progress=progress, t0=t0, name=name, stop=stop,
+                 before=done_s) -> None:
+            while not stop.wait(0.5):
+                el = time.perf_counter() - t0
+                left = max(total_s - before - el, 0.0)
+                progress.update(task, completed=min(el, expected[name]),
+                                left=f"all benchmarks: about {_minutes(left)} left")
+
+        ticker = threading.Thread(target=tick, daemon=True)
+        with progress:
+            ticker.start()
+            try:
+                mod = importlib.import_module(name)
+                if not hasattr(mod, "run"):
+                    print("(no run() function; skipped)\n")
+                    continue
+                result = mod.run()
+                fmt = getattr(mod, "format_table", None)
+                table = fmt(result) if callable(fmt) else format_result(result)
+            except Exception:  # one broken benchmark must not hide the others
+                traceback.print_exc()
+                failed.append(name)
+                table = None
+            finally:
+                stop.set()
+                ticker.join()
+        took = time.perf_counter() - t0
+        done_s += expected[name]
+        if table is not None:
+            measured[name] = took
+            print(table)
+        print(f"({took:.1f} s)\n", flush=True)
+    _save_durations(measured)
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
         return 1

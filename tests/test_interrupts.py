@@ -80,6 +80,23 @@ def _mujoco_loaded(pid: int) -> bool:
         return False
 
 
+# Failsafes only: on an idle 2-core machine a case is ready within 3-10 s and exits within
+# 2 s of its signal. They are far above that so that a machine several times slower (other
+# work on the cores) still passes; when one fires, the test says what it waited for.
+READY_FAILSAFE_S = 900.0
+EXIT_FAILSAFE_S = 600.0
+
+
+def _ready_event(case: Interrupt, out: Path | None) -> tuple[str, object]:
+    """What shows that the case is simulating: (description, predicate of the process)."""
+    if case.id == "learn":
+        return f"{out}/checkpoint.json (the first iteration)", \
+            lambda proc: (out / "checkpoint.json").exists()
+    if out is not None:
+        return f"the output lock {out}/{LOCK_NAME}", lambda proc: (out / LOCK_NAME).exists()
+    return "MuJoCo loaded in the process", lambda proc: _mujoco_loaded(proc.pid)
+
+
 def _interrupt(case: Interrupt, work: Path):
     w = work / case.id
     w.mkdir()
@@ -88,34 +105,39 @@ def _interrupt(case: Interrupt, work: Path):
     proc = subprocess.Popen([sys.executable, "-m", "locoadapt.cli", *argv], cwd=w, env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out = None if case.out is None else Path(case.out.replace("{w}", str(w)))
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and proc.poll() is None:
-        if case.id == "learn":
-            ready = (out / "checkpoint.json").exists()
-        elif out is not None:
-            ready = (out / LOCK_NAME).exists()
-        else:
-            ready = _mujoco_loaded(proc.pid)
-        if ready:
+    what, is_ready = _ready_event(case, out)
+    t0 = time.monotonic()
+    ready = False
+    while time.monotonic() - t0 < READY_FAILSAFE_S and proc.poll() is None:
+        if is_ready(proc):
+            ready = True
             break
         time.sleep(0.05)
+    waited = None if ready else f"waited {time.monotonic() - t0:.0f} s for {what}"
     try:
         time.sleep(case.after_s)
         running = proc.poll() is None
-        if running:
+        if running and ready:
             proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=180)
+        try:
+            stdout, stderr = proc.communicate(timeout=EXIT_FAILSAFE_S)
+        except subprocess.TimeoutExpired:
+            waited = f"no exit within {EXIT_FAILSAFE_S:.0f} s of SIGINT"
+            proc.kill()
+            stdout, stderr = proc.communicate()
     finally:
         if proc.poll() is None:       # never leave a 900 s run behind (a failed test)
             proc.kill()
             proc.communicate()
-    return case.id, (running, proc.returncode, stdout, stderr, w)
+    return case.id, (running, waited, proc.returncode, stdout, stderr, w)
 
 
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory):
+    """The cases run side by side, at most one per core: each is a whole CLI process
+    loading MuJoCo, and more of them than cores only makes each one late."""
     work = tmp_path_factory.mktemp("interrupts")
-    with ThreadPoolExecutor(max_workers=len(CASES)) as pool:
+    with ThreadPoolExecutor(max_workers=min(len(CASES), os.cpu_count() or 1)) as pool:
         return dict(pool.map(lambda c: _interrupt(c, work), CASES))
 
 
@@ -135,7 +157,8 @@ def _left_overs(w: Path) -> list[str]:
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_ctrl_c(case, interrupted):
-    running, code, stdout, stderr, w = interrupted[case.id]
+    running, waited, code, stdout, stderr, w = interrupted[case.id]
+    assert waited is None, f"{case.id}: {waited}"
     assert running, f"it ended before the signal: {code} {stderr[-300:]}"
     err = stderr.strip()
     assert code == 130, (code, stderr, stdout[-1000:])
@@ -159,7 +182,7 @@ def test_second_run_into_a_locked_folder(tmp_path):
     with OutputLock(out):
         proc = subprocess.run([sys.executable, "-m", "locoadapt.cli", "course", "--out",
                                str(out), "--trials", "1"], env=ENV, capture_output=True,
-                              text=True, timeout=180)
+                              text=True, timeout=EXIT_FAILSAFE_S)
         assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
     err = proc.stderr.strip()
     assert proc.returncode == 2 and len(err.splitlines()) == 1, err

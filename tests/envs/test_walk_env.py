@@ -107,6 +107,6 @@ def test_check_env_without_an_opengl_context():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["MUJOCO_GL"] = "glx"
     out = subprocess.run([sys.executable, "-W", "error", "-c", code], capture_output=True,
-                         text=True, env=env, timeout=120)
+                         text=True, env=env, timeout=600)   # failsafe; ~5 s idle
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]" and not out.stderr.strip(), out.stderr

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -45,7 +46,7 @@ def course(tmp_path: Path, layout: CourseLayout) -> tuple[subprocess.CompletedPr
     proc = subprocess.run([sys.executable, "-m", "locoadapt.cli", "course", "--trials", "2",
                            "--seed", "1", "--threads", "1", "--layout", str(path), "--out",
                            str(out)], cwd=tmp_path, env=ENV, capture_output=True, text=True,
-                          timeout=120)
+                          timeout=600)   # failsafe; ~5 s idle
     return proc, out
 
 
@@ -69,7 +70,10 @@ def test_course_with_one_diverging_trial(tmp_path):
     assert "MuJoCo warning" in err                  # the reason, in the line
     summary = json.loads((out / "summary.json").read_text())["DIL"]
     status = summary["trials"]
-    assert status[0]["status"] == "unstable" and "bad qacc" in status[0]["reason"]
+    # the contract: flagged unstable, with the simulator's warning in the reason, whichever
+    # bad-state warning this MuJoCo release raises first (4.0 says qacc, 4.1 qpos)
+    assert status[0]["status"] == "unstable"
+    assert re.search(r"MuJoCo warning: bad (qpos|qvel|qacc|ctrl)", status[0]["reason"]), status[0]
     assert status[1]["status"] == "unfinished"      # 3 s: walking, not at the finish
     speed = summary["course"]["speed_mps"]
     assert speed["values"][0] is None and "unstable" in speed["null"]["0"]

@@ -49,6 +49,7 @@ from typing import Literal
 import numpy as np
 
 from locoadapt.control.cpg import DEFAULT_CONTROL_RATE_HZ, phi_to_hz
+from locoadapt.control.rowmath import rows_dot, rows_matmul
 
 
 @dataclass(frozen=True)
@@ -315,12 +316,12 @@ class DualIntegralLearner:
         tmp *= self._k_signal
         np.add(old, tmp, out=new)
         np.abs(new, out=tmp)
-        np.matmul(tmp, self._w_reduce, out=st[:, _RAW])
+        st[:, _RAW] = rows_dot(tmp, self._w_reduce)
 
         if self._all_started and not (self._any_sat or self.force_explicit):
             # fast path: error filter + eq. 3 as one affine map; commit only if no sim
             # leaves [phi_min, phi_max] (a NaN fails the comparison too)
-            out = st @ self._m
+            out = rows_matmul(st, self._m)
             phi_raw = out[:, 4]
             if phi_raw.min() >= self.config.phi_min and phi_raw.max() <= self.config.phi_max:
                 st[:, :4] = out[:, :4]
@@ -334,7 +335,7 @@ class DualIntegralLearner:
             new[bad] = old[bad]
             np.abs(new, out=tmp)
             tmp[bad] = self.config.nan_error_rad
-            np.matmul(tmp, self._w_reduce, out=raw)
+            raw[:] = rows_dot(tmp, self._w_reduce)
         self._diff, self._diff_next = new, old
 
         active = None

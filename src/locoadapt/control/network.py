@@ -25,6 +25,7 @@ import numpy as np
 
 from locoadapt.control.cpg import cpg_cycle, hz_to_phi
 from locoadapt.control.rbf import DEFAULT_LEARNING_FREQUENCY_HZ, RBFLayer
+from locoadapt.control.rowmath import ordered_sum, rows_bmatmul, rows_matmul
 
 
 def vector_to_weights(vec: np.ndarray, n_kernels: int, n_joint_types: int) -> np.ndarray:
@@ -40,16 +41,6 @@ def vector_to_weights(vec: np.ndarray, n_kernels: int, n_joint_types: int) -> np
             f"{n_joint_types} joint types), got shape {vec.shape}"
         )
     return vec.reshape(int(n_kernels), int(n_joint_types)).copy()
-
-
-def _rows_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a @ b`` for a 2-D ``a``, row by row the same numbers whatever the number of rows:
-    BLAS multiplies a single row by another kernel (gemv) whose sums differ from gemm's in
-    the last digits, so one row is computed as the first of two. A batch split into chunks
-    of any size (e.g. over a cluster) then gives bit-identical rollouts."""
-    if a.shape[0] == 1:
-        return (np.concatenate([a, a]) @ b)[:1]
-    return a @ b
 
 
 class CPGRBFNetwork:
@@ -113,9 +104,8 @@ class CPGRBFNetwork:
         self._lin = lin
         self._z: np.ndarray | None = None  # (n, 5) buffer, last column 1
 
-        # all weights side by side, W_all: (..., H, (1+N)*J), then block-diagonal over the
-        # two signs, W_bd: (..., 2H, 2*(1+N)*J), so that act(n, 2H) @ W_bd gives
-        # y[n, s, m, j] = sum_h act_s[n, h] W_bm[h, j] for both signs s in one product.
+        # all weights side by side, W_all: (..., H, (1+N)*J), so that for both signs s
+        # y[n, s, m, j] = sum_h act_s[n, h] W_bm[h, j] is one product of act (n, 2, H).
         blocks = [base, *modules]
         batch = [b.shape[0] for b in blocks if b.ndim == 3]
         if batch and any(b != batch[0] for b in batch):
@@ -123,15 +113,14 @@ class CPGRBFNetwork:
         self._weight_batch = batch[0] if batch else None
         lead = () if self._weight_batch is None else (self._weight_batch,)
         w_all = np.concatenate([np.broadcast_to(b, (*lead, h, n_jt)) for b in blocks], axis=-1)
-        k = w_all.shape[-1]
-        w_bd = np.zeros((*lead, 2 * h, 2 * k))
-        w_bd[..., :h, :k] = w_all
-        w_bd[..., h:, k:] = w_all
-        self._w_bd = w_bd
+        # (H, 1, 1, K) shared or (H, n, 1, K) batched: the sum over kernels h comes first
+        self._w_all = (w_all[:, None, None, :] if self._weight_batch is None
+                       else w_all.transpose(1, 0, 2)[:, :, None, :])
         # per-leg mixing matrix C[n, leg, s, m] (flattened over s, m): out = C @ y, with
         # C = 1 at (src(leg), m=0), S[n, m, leg] at (src(leg), m>0) and 0 on the other sign.
         self._legs = np.arange(phase.size)
         self._coef: np.ndarray | None = None
+        self._prod: np.ndarray | None = None  # (H, n, 2, K) product buffer
 
     @staticmethod
     def _check_weights(w, name: str, h: int, n_jt: int | None) -> np.ndarray:
@@ -199,7 +188,7 @@ class CPGRBFNetwork:
             z = self._z = np.ones((o.shape[0], 5))
         z[:, 0:2] = o
         np.square(o, out=z[:, 2:4])
-        e = _rows_matmul(z, self._lin)
+        e = rows_matmul(z, self._lin)
         return np.exp(e, out=e)
 
     def __call__(self, cpg_output: np.ndarray, signals: np.ndarray | None = None) -> np.ndarray:
@@ -211,14 +200,17 @@ class CPGRBFNetwork:
         a = self._signed_activations(cpg_output)
         n = a.shape[0]
         n_mod, n_legs, n_jt = len(self._modules), self._leg_phase.size, self._n_jt
-        if self._weight_batch is None:
-            y = _rows_matmul(a, self._w_bd)  # (n, 2 * (1+N) * J)
-        else:
-            if n != self._weight_batch:
-                raise ValueError(
-                    f"cpg_output: the weights are batched for {self._weight_batch} sims, got {n}"
-                )
-            y = np.matmul(a[:, None, :], self._w_bd)
+        if self._weight_batch is not None and n != self._weight_batch:
+            raise ValueError(
+                f"cpg_output: the weights are batched for {self._weight_batch} sims, got {n}"
+            )
+        # (H, n, 2, 1) * (H, .., 1, K) summed over h in a fixed order: (n, 2 * (1+N) * J)
+        h, k = self._w_all.shape[0], self._w_all.shape[-1]
+        prod = self._prod
+        if prod is None or prod.shape[1] != n:
+            prod = self._prod = np.empty((h, n, 2, k))
+        np.multiply(a.reshape(n, 2, h).transpose(2, 0, 1)[..., None], self._w_all, out=prod)
+        y = ordered_sum(prod).reshape(n, -1)
         if signals is None or n_mod == 0:
             if signals is not None and np.shape(signals) != (n, 0, n_legs):
                 raise ValueError(
@@ -235,7 +227,7 @@ class CPGRBFNetwork:
             coef = self._coef = np.zeros((n, n_legs, 2, 1 + n_mod))
             coef[:, self._legs, self._leg_src, 0] = 1.0
         coef[:, self._legs, self._leg_src, 1:] = signals.transpose(0, 2, 1)
-        return np.matmul(
+        return rows_bmatmul(
             coef.reshape(n, n_legs, 2 * (1 + n_mod)), y.reshape(n, 2 * (1 + n_mod), n_jt)
         )
 
