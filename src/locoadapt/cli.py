@@ -149,6 +149,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
     rp.add_argument("--threads", type=_non_negative_int, default=0)
 
+    rl = sub.add_parser("replay", help="an offline HTML page replaying course, reproduce or "
+                        "run outputs: 3D robot and scene, plots on one time cursor")
+    rl.add_argument("run_dir", type=Path, metavar="RUN_DIR",
+                    help="a course or reproduce output folder, its recording.npz, or a "
+                    "locoadapt run --log CSV")
+    rl.add_argument("--trial", type=_non_negative_int, nargs="+", default=None, metavar="N",
+                    help="trial(s) N of each controller (default: 0)")
+    rl.add_argument("--out", type=_file_path, default=None, metavar="FILE.html",
+                    help="default: replay.html beside the recording (LOG.html beside a log)")
+
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
     vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
     vw.add_argument("--video", type=_file_path, default=None,
@@ -761,6 +771,16 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if summary["safe_state"] == "ok" else 1
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from locoadapt.replay import replay
+    from locoadapt.robots.morf import MORF
+
+    _out_file(args.out, "--out", ".html")
+    path = replay(args.run_dir, args.out, args.trial, MORF)
+    print(f"replay written to {path} (open it in a browser; it needs no server or network)")
+    return 0
+
+
 def _emulate(args: argparse.Namespace) -> int:
     from locoadapt.hardware.cli import emulate
 
@@ -828,7 +848,7 @@ def _sweep(args: argparse.Namespace) -> int:
 COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _course,
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
-            "sweep": _sweep}
+            "sweep": _sweep, "replay": _replay}
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from locoadapt.control.controller import ControllerConfig
 from locoadapt.episode import EpisodeResult, make_controller, run_episode
 from locoadapt.io import atomic_path, atomic_writer, deferred_interrupts, save_json_atomic
 from locoadapt.learn.weights import WeightSet
+from locoadapt.replay.recording import MODULE_OUTPUT_CHANNEL, PoseRecorder
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.sim.sensors import SensorNoise
@@ -92,22 +93,25 @@ COURSE_CHANNELS: Mapping[str, Callable | None] = {
     "time_s": None, "frequency_hz": None, "filtered_error": None, "section": None,
     "progress_m": None, "motor_performance": None, "body_pos": None, "yaw": None,
     "desired_heading": None, "roll": None, "pitch": None, "foot_speed": None,
-    "foot_contact": None,
+    "foot_contact": None, **MODULE_OUTPUT_CHANNEL,
 }
 """What a course trial records per tick besides the runner's per-tick channels (power,
 electrical power, tracking errors): scalars and per-leg arrays only (a 1000 s trial of 18
-joints would otherwise take hundreds of MB)."""
+joints would otherwise take hundreds of MB); ``module_output`` is one value per module (for
+the replay). The replay's 30 Hz poses come from a :class:`PoseRecorder` callback."""
 
 
 @dataclass
 class CourseRun:
     """The trials of one controller on one layout: the episode (recording, finish times),
-    and the per-trial metrics (name -> (n_trials,))."""
+    and the per-trial metrics (name -> (n_trials,)); ``poses``: the 30 Hz poses for the
+    replay."""
 
     config: CourseConfig
     layout: CourseLayout
     result: EpisodeResult
     trial_metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    poses: PoseRecorder | None = None
 
     @property
     def label(self) -> str:
@@ -160,10 +164,11 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
                 bar.update(job, completed=sim.tick, info=(
                     f"t={sim.time_s:5.0f}s f={np.mean(ctrl.frequency_hz):.2f}Hz"))
 
+        poses = PoseRecorder()
         result = run_episode(task, sim, ctrl, rng, modules=modules, channels=COURSE_CHANNELS,
-                             callbacks=(show, *callbacks))
+                             callbacks=(show, poses, *callbacks))
         bar.update(job, completed=task.n_ticks)
-    run = CourseRun(cfg, layout, result)
+    run = CourseRun(cfg, layout, result, poses=poses)
     run.trial_metrics = trial_metrics(run, robot)
     return run
 
@@ -331,8 +336,9 @@ TIMESERIES_COLUMNS = ("time_s", "frequency_hz", "tracking_error", "filtered_erro
 
 
 def write_outputs(out: Path, runs: Mapping[str, CourseRun], layout: CourseLayout) -> None:
-    """summary.json, timeseries.csv, layout.json and the Fig. 3C/D plots for one or more
-    controllers (each file written atomically; Ctrl-C waits until all are written)."""
+    """summary.json, timeseries.csv, layout.json, the Fig. 3C/D plots, recording.npz and
+    replay.html (:func:`locoadapt.replay.write_course_replay`) for one or more controllers
+    (each file written atomically; Ctrl-C waits until all are written)."""
     with deferred_interrupts():
         _write_outputs(out, runs, layout)
 
@@ -371,6 +377,9 @@ def _write_outputs(out: Path, runs: Mapping[str, CourseRun], layout: CourseLayou
             frequency_error_figure(tmp, run, layout, label)
         with atomic_path(out / f"fig3_{slug}_by_position.png") as tmp:
             frequency_by_progress_figure(tmp, run, layout, label)
+    from locoadapt.replay import write_course_replay
+
+    write_course_replay(out, runs, layout)
 
 
 def print_summary(summary: Mapping[str, Mapping[str, Any]], phase: str = COURSE) -> None:

@@ -1,0 +1,163 @@
+"""The replay page in a real browser (headless Chromium through chromedriver): it loads
+offline without console errors, its robots stand where the recording says, the scrub bar
+and the plots' cursor move together, and its screenshot is not blank."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from locoadapt.replay import replay
+from locoadapt.replay.browser import open_replay
+from locoadapt.replay.recording import load_recording
+from locoadapt.replay.scene import body_poses, scene_model
+from locoadapt.robots.morf import MORF
+
+DOCS_SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "replay.png"
+LOCAL_URL_SCHEMES = ("file:", "blob:", "data:")
+
+
+@pytest.fixture(scope="module")
+def page(course_out, browser):
+    """The course output's replay.html, loaded."""
+    state = open_replay(browser, course_out[0] / "replay.html")
+    return browser, state
+
+
+def _interp(t, times, values):
+    return np.array([np.interp(t, times, values[:, c]) for c in range(values.shape[1])])
+
+
+def test_page_loads_offline_without_console_errors(page):
+    browser, state = page
+    assert state["ready"] and not state["errors"], state
+    console = browser.log("browser")
+    severe = [e for e in console if e["level"] == "SEVERE"]
+    assert not severe, severe
+    urls = browser.requested_urls()
+    assert any(u.startswith("file:") for u in urls)
+    assert all(u.startswith(LOCAL_URL_SCHEMES) for u in urls), urls
+    assert state["firstFrameMs"] > 0
+
+
+@pytest.mark.parametrize("t", [4.0, 7.0 + 1 / 70])      # on a frame, between two frames
+def test_robot_pose_in_the_page_matches_the_recording(page, course_out, t):
+    browser, _ = page
+    rec = load_recording(course_out[0] / "recording.npz")
+    model = scene_model(rec, MORF)
+    browser.run("window.__replay.setAlign('time'); window.__replay.seek(arguments[0]);", t)
+    shown = [t0.label for t0 in rec.trials if t0.trial == 0]
+    worst = 0.0
+    for k, label in enumerate(shown):
+        track = next(x for x in rec.trials if x.label == label)
+        got = browser.run("return window.__replay.bodyPositions(arguments[0]);", k)
+        assert browser.run("return window.__replay.trialTime(arguments[0]);", k) == \
+            pytest.approx(t, abs=1e-9)
+        base = _interp(t, track.time_s, track.body_pos)
+        assert np.linalg.norm(np.array(got["base"]) - base) < 1e-3      # the recording
+        want = body_poses(model, MORF, base, _interp(t, track.time_s, track.rpy),
+                          _interp(t, track.time_s, track.joint_pos))    # MuJoCo's FK
+        assert set(got) == set(want)
+        for name, pos in want.items():
+            worst = max(worst, float(np.linalg.norm(np.array(got[name]) - pos)))
+    assert worst < 1e-3, f"worst body position error {worst * 1e3:.3f} mm"
+
+
+def test_scrub_bar_and_plot_cursor_move_together(page):
+    browser, _ = page
+    browser.run("window.__replay.setAlign('time');")
+    r = browser.run("""
+        const s = document.getElementById('scrub');
+        s.value = String(Number(s.max) * 0.6);
+        s.dispatchEvent(new Event('input'));
+        const g = window.__replay.plotGeometry();
+        return {value: Number(s.value), max: Number(s.max), cursor: window.__replay.cursor(),
+                xs: window.__replay.plotCursorX, g: g};""")
+    g = r["g"]
+    frac = r["cursor"] / r["max"]
+    assert r["cursor"] == pytest.approx(r["value"]) and frac == pytest.approx(0.6, abs=1e-6)
+    expected_x = g["left"] + frac * (g["canvasWidth"] - g["left"] - g["right"])
+    assert len(r["xs"]) == 5 and np.allclose(r["xs"], expected_x)
+    # a click at 25% of the plot's width moves the cursor and the scrub bar there
+    r = browser.run("""
+        const cv = document.querySelector('#plots canvas');
+        const b = cv.getBoundingClientRect(), g = window.__replay.plotGeometry();
+        const k = b.width / cv.width;
+        const x = b.left + (g.left + 0.25 * (cv.width - g.left - g.right)) * k;
+        cv.dispatchEvent(new MouseEvent('click', {clientX: x, clientY: b.top + b.height / 2,
+                                                  bubbles: true}));
+        const s = document.getElementById('scrub');
+        return {value: Number(s.value), max: Number(s.max), cursor: window.__replay.cursor(),
+                xs: window.__replay.plotCursorX};""")
+    assert r["cursor"] / r["max"] == pytest.approx(0.25, abs=0.01)
+    assert r["value"] == pytest.approx(r["cursor"])
+    assert np.allclose(r["xs"], r["xs"][0])
+
+
+def test_distance_alignment_puts_the_robots_at_the_same_place(page, course_out):
+    browser, _ = page
+    rec = load_recording(course_out[0] / "recording.npz")
+    browser.run("window.__replay.setAlign('distance'); window.__replay.seek(0.5);")
+    shown = [t for t in rec.trials if t.trial == 0]
+    times = [browser.run("return window.__replay.trialTime(arguments[0]);", k)
+             for k in range(len(shown))]
+    progress = [np.interp(t, x.time_s, x.channels["progress_m"]) for t, x in zip(
+        times, shown, strict=True)]
+    assert np.allclose(progress, 0.5, atol=0.01), progress
+    assert times[0] > times[1] > times[2]            # 0.30 Hz is slowest, 1.6 Hz fastest
+    browser.run("window.__replay.setAlign('time');")
+
+
+def test_screenshot_is_not_blank(page, tmp_path):
+    import matplotlib.image as mpimg
+
+    browser, _ = page
+    browser.run("window.__replay.setLayout('side'); window.__replay.seek(6.0);")
+    shot = browser.screenshot(tmp_path / "replay.png")
+    img = mpimg.imread(shot)[..., :3]
+    view = browser.run("const b = document.getElementById('view').getBoundingClientRect();"
+                       "return [b.left, b.top, b.width, b.height];")
+    x, y, w, h = (int(v) for v in view)
+    region = img[y:y + h, x:x + w].reshape(-1, 3)
+    colours = np.unique((region * 32).astype(int), axis=0)
+    assert region.std(axis=0).max() > 0.05 and len(colours) > 50, (region.std(0), len(colours))
+    if os.environ.get("LOCOADAPT_UPDATE_SCREENSHOT") == "1":
+        shutil.copy(shot, DOCS_SCREENSHOT)
+
+
+def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path):
+    pytest.importorskip("dynamixel_sdk")
+    from locoadapt.experiments.run_robot import RunConfig, run_robot
+    from locoadapt.hardware.emulator import BusEmulator, EmulatorConfig
+    from locoadapt.learn.weights import load_shipped
+
+    emu = BusEmulator(EmulatorConfig()).start()           # real time: 2 s ramp + 3 s walk
+    try:
+        out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=3,
+                                  log=tmp_path / "bus.csv"), load_shipped())
+    finally:
+        emu.stop()
+    assert out["safe_state"] == "ok" and emu.error is None
+    page = replay(tmp_path / "bus.csv", None, None, MORF)
+    assert page == tmp_path / "bus.html"
+    state = open_replay(browser, page)
+    assert state["ready"] and not state["errors"], state
+    assert not [e for e in browser.log("browser") if e["level"] == "SEVERE"]
+    assert all(u.startswith(LOCAL_URL_SCHEMES) for u in browser.requested_urls())
+    from locoadapt.replay.recording import Recording, from_run_log
+    from locoadapt.replay.scene import root_qpos0
+
+    walk = Recording(MORF.name, MORF.joint_names, {"kind": "task", "task": "walk"}, [])
+    model = scene_model(walk, MORF)
+    (track,) = from_run_log(tmp_path / "bus.csv", MORF, root_qpos0(model, MORF)).trials
+    t = float(track.time_s[len(track.time_s) // 2])
+    browser.run("window.__replay.seek(arguments[0]);", t)
+    got = browser.run("return window.__replay.bodyPositions(0);")
+    i = int(np.searchsorted(track.time_s, t))
+    want = body_poses(model, MORF, track.body_pos[i], track.rpy[i], track.joint_pos[i])
+    err = max(np.linalg.norm(np.array(got[n]) - p) for n, p in want.items())
+    assert err < 1e-3 and np.ptp(track.joint_pos, axis=0).max() > 0.1
