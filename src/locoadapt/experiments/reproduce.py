@@ -356,6 +356,11 @@ def render_report(summary: dict, source: str, trials: int, wall_s: float, fig2: 
     lines += [f"![Fig. 3 DIL](course/fig3_{DIL.slug}.png)",
               f"![Fig. 3 DIL by position on the course](course/fig3_{DIL.slug}_by_position.png)",
               "![Fig. 4](fig4.png)", ""]
+    lines += ["Replay (3D robot and course, frequency, errors and module outputs on one time "
+              "cursor; one offline HTML file): [all three](course/replay.html), "
+              + ", ".join(f"[{lab}](course/replay.html#c={lab.replace(' ', '%20')})"
+                          for lab in labels)
+              + "; other trials: `locoadapt replay DIR --trial N`.", ""]
     lines += ["Raw data: `course/summary.json` (every metric per phase and trial, and the "
               "variation drawn per trial), `course/timeseries.csv`.", ""]
     return "\n".join(lines)

@@ -35,8 +35,14 @@ __all__ = ["MODULE_OUTPUT_CHANNEL", "RECORDING_FILE", "REPLAY_FILE", "PoseRecord
 
 
 def select_trials(recording: Recording, trials: Sequence[int] | None) -> list[TrialTrack]:
-    """Trials ``trials`` (indices within each controller; default: the first) of every
-    controller of ``recording``, controllers in recording order."""
+    """Trials ``trials`` (indices within each controller; default: each controller's first
+    recorded trial) of every controller of ``recording``, in recording order."""
+    if not trials:
+        firsts: dict[str, TrialTrack] = {}
+        for t in recording.trials:
+            firsts.setdefault(t.controller, t)
+        if firsts:
+            return list(firsts.values())
     wanted = [0] if not trials else list(trials)
     out = [t for t in recording.trials if t.trial in wanted]
     if not out:
@@ -64,7 +70,7 @@ def write_replay_page(path: Path, recording: Recording, tracks: Sequence[TrialTr
 
 def write_course_replay(out: Path, runs: Mapping[str, Any], layout: Any) -> list[Path]:
     """A course output's ``recording.npz`` (every trial) and ``replay.html`` (the first
-    trial of each controller; ``replay.html#c=DIL`` shows one controller). Nothing is
+    recorded trial of each controller; ``replay.html#c=DIL`` shows one controller). Nothing is
     written when the runs recorded no poses."""
     from locoadapt.tasks import registered_modules
 

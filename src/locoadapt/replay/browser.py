@@ -7,7 +7,8 @@ The replay tests use it, and so does the measurement of a page's load::
     python -m locoadapt.replay.browser runs/course/replay.html
 
 prints the file size and the time to the first frame (ms after navigation start, the page's
-``performance.now()`` when its first 3D frame is drawn), over 3 fresh loads.
+``performance.now()`` when its first 3D frame is drawn) and to the end of decoding (three.js
+imported, frames inflated), over 3 fresh browsers.
 """
 
 from __future__ import annotations
@@ -184,7 +185,7 @@ def measure(page: Path, loads: int = 3) -> dict[str, Any]:
     found = find_or_install()
     if isinstance(found, str):
         raise RuntimeError(found)
-    times = []
+    times, decode = [], []
     for _ in range(loads):
         with tempfile.TemporaryDirectory() as profile:
             b = Browser(*found, Path(profile))
@@ -195,7 +196,8 @@ def measure(page: Path, loads: int = 3) -> dict[str, Any]:
         if not r["ready"]:
             raise RuntimeError(f"{page}: the page failed: {r['errors']}")
         times.append(r["firstFrameMs"])
-    return {"bytes": Path(page).stat().st_size, "first_frame_ms": times}
+        decode.append(r["decodeMs"])
+    return {"bytes": Path(page).stat().st_size, "first_frame_ms": times, "decode_ms": decode}
 
 
 if __name__ == "__main__":
@@ -204,4 +206,6 @@ if __name__ == "__main__":
     for arg in sys.argv[1:]:
         m = measure(Path(arg))
         ms = ", ".join(f"{t:.0f}" for t in m["first_frame_ms"])
-        print(f"{arg}: {m['bytes'] / 1e6:.2f} MB, first frame after {ms} ms")
+        dec = ", ".join(f"{t:.0f}" for t in m["decode_ms"])
+        print(f"{arg}: {m['bytes'] / 1e6:.2f} MB, first frame after {ms} ms "
+              f"(of which three.js and data decoded after {dec} ms)")

@@ -165,7 +165,8 @@ value per module; the course records it for the replay's module plot."""
 
 def tracks_from_course(run: Any) -> list[TrialTrack]:
     """The trials of a course run (:class:`~locoadapt.experiments.course.CourseRun` with
-    its ``poses``) as tracks, each up to its finish (or its instability)."""
+    its ``poses``) as tracks, each up to its finish (or its instability; a trial with
+    fewer than 2 finite frames is left out)."""
     poses: PoseRecorder | None = getattr(run, "poses", None)
     if poses is None or not poses.ticks:
         return []
@@ -181,6 +182,8 @@ def tracks_from_course(run: Any) -> list[TrialTrack]:
         if res.unstable[i] and np.isfinite(res.unstable_at_s[i]):
             keep &= t_all <= res.unstable_at_s[i]
         keep &= np.isfinite(frames[i]).all(axis=1)
+        if keep.sum() < 2:          # nothing to replay (unstable from the start)
+            continue
         s = sample[keep]
 
         def ch(name: str, s=s, i=i) -> np.ndarray | None:

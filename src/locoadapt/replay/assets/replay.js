@@ -137,10 +137,10 @@ async function main() {
   // ---- scene
   const scene = new THREE.Scene();
   scene.background = new THREE.Color(0xdde3ea);
-  scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 1.6));
+  const sky = new THREE.HemisphereLight(0xffffff, 0x667788, 1.6);
   const sun = new THREE.DirectionalLight(0xffffff, 1.8);
   sun.position.set(-3, -5, 8);
-  scene.add(sun);
+  for (const light of [sky, sun]) { light.layers.enableAll(); scene.add(light); }
   const color = (rgba) => new THREE.Color(rgba[0], rgba[1], rgba[2]);
   function checker(rgba) {
     const c = document.createElement("canvas");
@@ -179,15 +179,21 @@ async function main() {
   }
   for (const g of meta.scene.static) scene.add(geomMesh(g));
   const bodies = meta.scene.bodies;
-  for (const tr of trials) {
+  // layer 0: the static scene; layer k + 1: trial k's robot (side by side, each view
+  // shows its own robot only; overlaid, the one view shows all)
+  trials.forEach((tr, t) => {
     tr.groups = bodies.map((b, k) => {
       const grp = new THREE.Group();
       grp.name = `${tr.label}/${b.name}`;
-      b.geoms.forEach((g, n) => grp.add(geomMesh(g, k === 0 && n === 0 ? new THREE.Color(tr.color) : null)));
+      b.geoms.forEach((g, n) => {
+        const mesh = geomMesh(g, k === 0 && n === 0 ? new THREE.Color(tr.color) : null);
+        mesh.layers.set(t + 1);
+        grp.add(mesh);
+      });
       scene.add(grp);
       return grp;
     });
-  }
+  });
 
   // ---- cursor: seconds (align by time) or metres along the path (align by distance)
   const state = { cursor: 0, playing: false, speed: 1, align: "time", layout: "side", az: -2.3, el: 0.45, dist: 1.3 };
@@ -258,6 +264,9 @@ async function main() {
     const vw = Math.floor(w / n);
     for (let k = 0; k < n; k++) {
       const cam = cameras[k];
+      cam.layers.set(0);
+      if (n === 1) trials.forEach((_, t) => cam.layers.enable(t + 1));
+      else cam.layers.enable(k + 1);
       cam.aspect = vw / h; cam.updateProjectionMatrix();
       aim(cam, trials[k].base);
       renderer.setViewport(k * vw, 0, vw, h);
@@ -267,7 +276,7 @@ async function main() {
     labels.forEach((d, k) => {
       d.style.display = k < n ? "" : "none";
       d.style.left = `${k * vw + 8}px`;
-      if (n === 1 && k === 0) d.textContent = trials.map((t) => t.label).join(" + ") + " (camera: " + trials[0].label + ")";
+      if (state.layout === "overlay" && k === 0) d.textContent = trials.map((t) => t.label).join(" + ") + " (camera: " + trials[0].label + ")";
       else d.textContent = trials[k].label + (trials[k].body_pose === "fixed" ? " (log without body pose)" : "");
     });
     if (R.firstFrameMs === null) { R.firstFrameMs = performance.now(); $("status").textContent = ""; }
@@ -339,7 +348,7 @@ async function main() {
     sectionBands().forEach(([a, b, name], k) => {
       g.fillStyle = k % 2 ? "rgba(120,140,170,0.10)" : "rgba(200,170,110,0.12)";
       g.fillRect(X(a), G.top, Math.max(X(b) - X(a), 1), H);
-      if (p === plots[0]) { g.fillStyle = "#777"; g.font = `${10 * dpr}px sans-serif`; g.fillText(name, X(a) + 2, G.top + H - 3); }
+      if (p === plots[0] && X(b) - X(a) > 60 * dpr) { g.fillStyle = "#777"; g.font = `${10 * dpr}px sans-serif`; g.fillText(name, X(a) + 2, G.top + H - 3); }
     });
     g.strokeStyle = "#999"; g.lineWidth = 1; g.strokeRect(G.left, G.top, W, H);
     g.fillStyle = "#333"; g.font = `${11 * dpr}px sans-serif`;
