@@ -55,7 +55,13 @@ def test_course_writes_a_30_hz_recording_of_every_trial(course_out):
                                    "section"}
         assert t.channels["module_output"].shape == (t.n_frames, 2)
         assert np.ptp(t.joint_pos, axis=0).max() > 0.2            # the legs move
-    assert (out / "replay.html").stat().st_size < 2_000_000
+    # the issue's bound: a 310 s trial (9300 frames) in at most 5 MB, compressed
+    frames = sum(t.n_frames for t in rec.trials)
+    assert (out / "recording.npz").stat().st_size / frames * 9300 < 5e6
+    html = (out / "replay.html").read_text()
+    data = len(re.search(r'id="replay-data">(.*?)</script>', html, re.S).group(1))
+    shown = sum(t.n_frames for t in rec.trials if t.trial == 0)
+    assert len(html) - data + data / shown * 9300 < 5e6
 
 
 def test_the_page_encoding_round_trips_within_its_quantum():
