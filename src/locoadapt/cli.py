@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a course or reproduce output folder, its recording.npz, or a "
                     "locoadapt run --log CSV")
     rl.add_argument("--trial", type=_non_negative_int, nargs="+", default=None, metavar="N",
-                    help="trial(s) N of each controller (default: 0)")
+                    help="trial(s) N of each controller (default: each one's first)")
     rl.add_argument("--out", type=_file_path, default=None, metavar="FILE.html",
                     help="default: replay.html beside the recording (LOG.html beside a log)")
 

@@ -142,5 +142,9 @@ def replay(source: Path, out: Path | None, trials: Sequence[int] | None, robot: 
         default_out = src.parent / REPLAY_FILE
     tracks = select_trials(rec, trials)
     target = Path(out) if out is not None else default_out
+    if out is None:
+        from locoadapt.paths import check_output_file
+
+        check_output_file(target, "--out (default)", (".html",))
     return write_replay_page(target, rec, tracks, robot, f"locoadapt replay: {src.parent.name}"
                              f"/{src.name}")

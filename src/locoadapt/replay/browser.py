@@ -25,9 +25,8 @@ from typing import Any
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                   "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync",
-                  # WebGL without a GPU: SwiftShader, which Chromium now only uses on request
-                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader")
+                  "--disable-component-update", "--disable-sync")
+"""With a fresh ``--user-data-dir`` per browser; WebGL runs on Chromium's SwiftShader."""
 START_TIMEOUT_S = 120.0
 """Failsafe for chromedriver's "started successfully" line (idle: well under a second)."""
 COMMAND_TIMEOUT_S = 300.0
