@@ -98,6 +98,29 @@ def test_scrub_bar_and_plot_cursor_move_together(page):
     assert np.allclose(r["xs"], r["xs"][0])
 
 
+def test_play_moves_the_cursor_and_pause_stops_it(page):
+    browser, _ = page
+    browser.run("window.__replay.setAlign('time'); window.__replay.seek(1.0);"
+                "document.getElementById('speed').value = '4';"
+                "document.getElementById('speed').dispatchEvent(new Event('change'));"
+                "document.getElementById('play').click();")
+    r = browser.run_async("""
+        const done = arguments[arguments.length - 1], R = window.__replay;
+        const poll = () => R.cursor() > 2.0 ? done({cursor: R.cursor(),
+            scrub: Number(document.getElementById('scrub').value), xs: R.plotCursorX,
+            playing: R.state.playing}) : requestAnimationFrame(poll);
+        poll();""")                     # waits for the cursor to pass 2 s (4x: 0.25 s)
+    assert r["playing"] and r["scrub"] == pytest.approx(r["cursor"], abs=0.1)
+    browser.run("document.getElementById('play').click();")
+    r = browser.run_async("""
+        const done = arguments[arguments.length - 1], R = window.__replay, c = R.cursor();
+        let n = 0;
+        const count = () => ++n < 10 ? requestAnimationFrame(count)
+            : done({before: c, after: R.cursor(), playing: R.state.playing});
+        requestAnimationFrame(count);""")   # 10 animation frames after the pause
+    assert not r["playing"] and r["after"] == r["before"]
+
+
 def test_distance_alignment_puts_the_robots_at_the_same_place(page, course_out):
     browser, _ = page
     rec = load_recording(course_out[0] / "recording.npz")
