@@ -153,20 +153,58 @@ def test_tracking_error_and_mean_abs():
         M.joint_tracking_error(c, m[:, :3])
 
 
-MOTOR = M.MotorModel(resistance_ohm=5.2, torque_constant_nm_per_a=1.8, supply_voltage_v=12.0,
+MOTOR = M.MotorModel(resistance_ohm=5.2, torque_constant_nm_per_a=1.8,
+                     back_emf_constant_vs_per_rad=2.5, supply_voltage_v=12.0,
                      standby_current_a=0.04)
 
 
 def test_electrical_power_counts_holding_torque():
-    """Holding 1 N m still costs I^2 R (the paper's |tau omega| says 0); moving adds tau
-    omega; a driven joint regenerates nothing; every servo draws its standby current."""
+    """Holding 1 N m still costs I^2 R (the paper's |tau omega| says 0); moving adds
+    (Ke / Kt) tau omega, the mechanical power plus the gear loss; a driven joint
+    regenerates nothing; every servo draws its standby current."""
     tau = np.array([[1.0, 0.0], [1.0, 0.0], [-1.0, 0.0]])
     omega = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 0.0]])
     standby = 2 * 12.0 * 0.04
     p = M.electrical_power(tau, omega, MOTOR)
     hold = (1 / 1.8) ** 2 * 5.2
-    np.testing.assert_allclose(p, [hold + standby, hold + 2.0 + standby, standby])
+    np.testing.assert_allclose(p, [hold + standby, hold + 2.0 * 2.5 / 1.8 + standby, standby])
+    np.testing.assert_allclose(M.electrical_power(tau, omega, MOTOR, standby=False),
+                               p - standby)
     np.testing.assert_allclose(M.mechanical_power(tau, omega), [0.0, 2.0, 2.0])
+
+
+def test_power_terms_add_up_to_the_electrical_power():
+    """electrical = mechanical + copper + gear + unrecovered + standby, sample by sample;
+    the gear loss is (Ke - Kt) I omega; the simulated motor's own current and back-EMF,
+    when given, replace the nominal motor's."""
+    rng = np.random.default_rng(3)
+    tau, omega = rng.normal(size=(4, 50, 18)), rng.normal(size=(4, 50, 18))
+    t = M.power_terms(tau, omega, MOTOR)
+    total = t["mechanical_w"] + t["copper_w"] + t["gear_w"] + t["unrecovered_w"] + t["standby_w"]
+    np.testing.assert_allclose(t["electrical_w"], total, rtol=1e-12)
+    np.testing.assert_allclose(t["electrical_w"], M.electrical_power(tau, omega, MOTOR))
+    np.testing.assert_allclose(t["gear_w"], np.sum((2.5 - 1.8) * tau / 1.8 * omega, axis=-1))
+    assert np.all(t["unrecovered_w"] > 0)              # some joints are driven
+    # a servo slowed to 0.5 (Ke doubled) and 10% stronger (Kt x 1.1)
+    kt, ke = 1.8 * 1.1, 2.5 / 0.5
+    slow = M.power_terms(tau, omega, MOTOR, current_a=tau / kt, back_emf_v=ke * omega)
+    np.testing.assert_allclose(slow["gear_w"], np.sum((ke - kt) * tau / kt * omega, axis=-1))
+    np.testing.assert_allclose(slow["copper_w"], np.sum((tau / kt) ** 2 * 5.2, axis=-1))
+    with pytest.raises(ValueError, match="both"):
+        M.power_terms(tau, omega, MOTOR, current_a=tau)
+
+
+def test_settled_slippage_leaves_out_touchdown_and_lift_off():
+    """A foot that moves only at the first and last sample of each contact slips 0 by the
+    settled figure, 2/5 by the paper's literal one; sliding in mid-stance counts."""
+    contact = np.array([[0, 1, 1, 1, 1, 1, 0, 0]], bool)[..., None]
+    speed = np.array([[0.3, 0.2, 0.0, 0.0, 0.0, 0.1, 0.3, 0.3]])[..., None]
+    assert M.slippage(speed, contact)[0] == pytest.approx(2 / 5)
+    assert M.slippage_settled(speed, contact)[0] == 0.0
+    speed[0, 3, 0] = 0.05                      # slides in mid-stance (3 stance samples)
+    assert M.slippage_settled(speed, contact)[0] == pytest.approx(1 / 3)
+    np.testing.assert_array_equal(M.settled_contact(contact)[0, :, 0],
+                                  [0, 0, 1, 1, 1, 0, 0, 0])
 
 
 def test_delayed_tracking_error_compares_the_command_of_delay_ticks_ago():
@@ -192,6 +230,8 @@ def test_locomotion_metrics_of_a_window():
          "foot_speed": np.zeros((n, T, 6)), "foot_contact": np.ones((n, T, 6), dtype=bool),
          "power_w": M.mechanical_power(tau, omega),
          "electrical_power_w": M.electrical_power(tau, omega, MOTOR),
+         "motor_power_w": M.electrical_power(tau, omega, MOTOR, standby=False),
+         "foot_speed_horizontal": np.zeros((n, T, 6)),
          "tracking_error": np.full((n, T), 0.01), "tracking_error_delayed": np.full((n, T), 0.005)}
     m = M.locomotion_metrics(w, mass_kg=4.2, control_rate_hz=60.0)
     np.testing.assert_allclose(m["speed_mps"], [1.0, 0.0])
@@ -202,6 +242,9 @@ def test_locomotion_metrics_of_a_window():
     np.testing.assert_allclose(m["tracking_error_delayed"], 0.005)
     assert m["cost_of_transport"][0] == pytest.approx(w["power_w"][0].mean() / (4.2 * 9.82))
     assert m["cost_of_transport_electrical"][0] > m["cost_of_transport"][0]
+    assert m["cost_of_transport_electrical_no_standby"][0] == pytest.approx(
+        (w["electrical_power_w"][0].mean() - 18 * 12.0 * 0.04) / (4.2 * 9.82))
+    assert m["slippage_settled"][0] == 0.0
     assert np.isnan(m["cost_of_transport"][1])
 
 

@@ -252,7 +252,8 @@ def run_episode(
         signals = pathways(seen, desired)
         commands = controller.step(signals, seen.joint_pos)
         obs = sim.step(commands)
-        sample = {name: getattr(obs, name) for name in OBSERVATION_FIELDS}
+        sample = {name: getattr(obs, name) for name in OBSERVATION_FIELDS
+                  if getattr(obs, name) is not None}     # a plant without motor readouts
         sample.update(desired_heading=desired, commands=commands, signals=signals,
                       frequency_hz=controller.frequency_hz,
                       filtered_error=controller.filtered_error,

@@ -254,6 +254,47 @@ def slippage(
     return np.max(frac, axis=1)
 
 
+def settled_contact(contact: np.ndarray) -> np.ndarray:
+    """Contact samples inside a stance, (n, T, L) bool: in contact, and in contact at the
+    sample before and the sample after too (so neither the touchdown nor the lift-off
+    sample, nor a window edge, whose neighbour is unknown)."""
+    c = np.asarray(contact)
+    if c.dtype != np.bool_:
+        raise ValueError(f"metrics: contact must be a bool array, got dtype {c.dtype}")
+    out = np.zeros(c.shape, dtype=bool)
+    if c.shape[1] >= 3:
+        out[:, 1:-1] = c[:, 1:-1] & c[:, :-2] & c[:, 2:]
+    return out
+
+
+def slippage_settled(
+    foot_speed_horizontal: np.ndarray, contact: np.ndarray,
+    threshold_mps: float = SLIP_SPEED_MPS,
+) -> np.ndarray:
+    """Slippage of the settled stance (dimensionless, 0..1), shape (n,): for each leg the
+    fraction of its stance samples (:func:`settled_contact`: not the first or last sample
+    of a contact) in which the tip moves faster than ``threshold_mps`` along the ground
+    (horizontal speed); worst leg. A leg without stance samples counts 0.
+
+    The paper's literal figure (:func:`slippage`, kept as the reward term and reported
+    beside this one) counts every contact sample with the full 3-D tip speed, so the
+    samples in which a foot arrives (still moving down and forward while the contact
+    builds up) or leaves dominate it, and their number and speed depend on how finely the
+    physics resolves the contact: measured in the issue's probe, 82-94% of its slipping
+    samples were such transition samples, and it grew from 0.132 to 0.213 between 1/480 s
+    and 1/1920 s. This one counts a foot that slides while it carries the body.
+    """
+    v = _arr(foot_speed_horizontal, "foot_speed_horizontal", 3)
+    c = np.asarray(contact)
+    _same_shape(v, "foot_speed_horizontal", contact=c)
+    stance = settled_contact(c)
+    thr = _positive(threshold_mps, "threshold_mps")
+    n_stance = np.sum(stance, axis=1)
+    n_slip = np.sum(stance & (v > thr), axis=1)
+    frac = np.divide(n_slip, n_stance, out=np.zeros(n_stance.shape), where=n_stance > 0)
+    return np.max(frac, axis=1)
+
+
 def heading_error(yaw: np.ndarray, target_yaw: np.ndarray | float) -> np.ndarray:
     """Heading direction error delta (rad, 0..pi), shape (n,): the paper's delta (eq. 8).
 
@@ -298,16 +339,21 @@ def mechanical_power(torque: np.ndarray, joint_velocity: np.ndarray) -> np.ndarr
 class MotorModel:
     """A DC servo motor as the electrical-power model sees it (output side of the gears).
 
+    The same model drives the simulated servo (:class:`locoadapt.robots.spec.ServoSpec`):
+    winding voltage u V, current I = (u V - Ke omega) / R, output torque tau = Kt I.
+
     Attributes:
         resistance_ohm: winding resistance R (V / stall current).
-        torque_constant_nm_per_a: output torque per ampere K (stall torque / stall current,
-            gear losses at stall included).
+        torque_constant_nm_per_a: output torque per ampere Kt (stall torque / stall
+            current, gear losses included).
+        back_emf_constant_vs_per_rad: back-EMF per output speed Ke (V / no-load speed).
         supply_voltage_v: supply voltage V.
         standby_current_a: current drawn by an idle servo (electronics).
     """
 
     resistance_ohm: float
     torque_constant_nm_per_a: float
+    back_emf_constant_vs_per_rad: float
     supply_voltage_v: float
     standby_current_a: float
 
@@ -316,24 +362,82 @@ class MotorModel:
         return n_servos * self.supply_voltage_v * self.standby_current_a
 
 
-def electrical_power(torque: np.ndarray, joint_velocity: np.ndarray,
-                     motor: MotorModel) -> np.ndarray:
-    """Electrical power per tick (W), ``(..., J) -> (...)``, of DC servo motors.
-
-    Per joint, the current is I = |torque| / K and the motor takes P = I^2 R + torque x
-    omega from the supply: the copper loss of making the torque (paid also when holding a
-    load still, which the paper's mechanical P = |torque x omega| counts as free) plus the
-    mechanical power it delivers. A joint whose load drives it (torque x omega < 0) is
-    credited no regeneration: its P is at least 0. Every servo also draws its standby
-    current V x I_standby.
-    """
+def _motor_state(torque: np.ndarray, joint_velocity: np.ndarray, motor: MotorModel,
+                 current_a: np.ndarray | None, back_emf_v: np.ndarray | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     tau = np.asarray(torque, dtype=np.float64)
     omega = np.asarray(joint_velocity, dtype=np.float64)
     if tau.shape != omega.shape:
         raise ValueError(f"metrics: torque {tau.shape} and joint_velocity {omega.shape} differ")
-    current = np.abs(tau) / motor.torque_constant_nm_per_a
-    per_joint = np.maximum(current**2 * motor.resistance_ohm + tau * omega, 0.0)
-    return np.sum(per_joint, axis=-1) + motor.standby_power_w(tau.shape[-1])
+    if (current_a is None) != (back_emf_v is None):
+        raise ValueError("metrics: give both current_a and back_emf_v, or neither")
+    if current_a is None:
+        current = tau / motor.torque_constant_nm_per_a
+        emf = motor.back_emf_constant_vs_per_rad * omega
+    else:
+        current = np.asarray(current_a, dtype=np.float64)
+        emf = np.asarray(back_emf_v, dtype=np.float64)
+        _same_shape(tau, "torque", current_a=current, back_emf_v=emf)
+    return tau, omega, current, emf
+
+
+def power_terms(torque: np.ndarray, joint_velocity: np.ndarray, motor: MotorModel,
+                current_a: np.ndarray | None = None, back_emf_v: np.ndarray | None = None
+                ) -> dict[str, np.ndarray]:
+    """The electrical power of DC servo motors split into where it goes, per tick (W),
+    each ``(..., J) -> (...)``.
+
+    Per joint the winding carries the current I and sees the voltage u V = I R + e, e the
+    back-EMF, so the supply delivers u V I = I^2 R + e I = copper + mechanical + gear:
+
+    - ``mechanical_w``: tau omega, the work done at the output (signed; the gear train's
+      Coulomb friction, a joint frictionloss in the simulation, takes its part of it);
+    - ``copper_w``: I^2 R (paid also when holding a load still);
+    - ``gear_w``: e I - tau omega = (Ke - Kt) I omega, the gear train's loss (Kt / Ke of
+      the motor's torque reaches the output);
+    - ``unrecovered_w``: sum of max(-u V I, 0): a joint driven by its load feeds power
+      back; none is credited (the driver burns it), so it counts as spent;
+    - ``standby_w``: V x I_standby per servo;
+    - ``electrical_w``: what the supply delivers, sum of max(u V I, 0) + standby
+      = mechanical + copper + gear + unrecovered + standby.
+
+    ``current_a`` and ``back_emf_v`` (..., J): the simulated motor's own current and
+    back-EMF (:attr:`locoadapt.sim.sensors.Observation.motor_current_a`), which follow its
+    per-servo variation and motor performance; without them the nominal motor's I = tau /
+    Kt and e = Ke omega.
+    """
+    tau, omega, current, emf = _motor_state(torque, joint_velocity, motor, current_a,
+                                            back_emf_v)
+    copper = current**2 * motor.resistance_ohm
+    supply = copper + emf * current               # u V I per joint
+    mech = tau * omega
+    standby = np.full(tau.shape[:-1], motor.standby_power_w(tau.shape[-1]))
+    return {"mechanical_w": mech.sum(axis=-1), "copper_w": copper.sum(axis=-1),
+            "gear_w": (emf * current - mech).sum(axis=-1),
+            "unrecovered_w": np.maximum(-supply, 0.0).sum(axis=-1),
+            "standby_w": standby,
+            "electrical_w": np.maximum(supply, 0.0).sum(axis=-1) + standby}
+
+
+def electrical_power(torque: np.ndarray, joint_velocity: np.ndarray, motor: MotorModel,
+                     current_a: np.ndarray | None = None, back_emf_v: np.ndarray | None = None,
+                     *, standby: bool = True) -> np.ndarray:
+    """Electrical power per tick (W), ``(..., J) -> (...)``, of DC servo motors.
+
+    Per joint the motor takes u V I = I^2 R + e I from the supply, with I = torque / Kt and
+    e = Ke omega for the nominal motor, so u V I = I^2 R + (Ke / Kt) torque x omega
+    (Ke / Kt = 1.40 for the XM430: the gear train's loss): the copper loss of making the
+    torque (paid also when holding a load still, which the paper's mechanical
+    P = |torque x omega| counts as free), the mechanical power it delivers and what the
+    gears lose on the way (:func:`power_terms`; ``current_a``, ``back_emf_v``: the
+    simulated motor's own). A joint whose load drives it (u V I < 0) is credited no
+    regeneration: its P is at least 0. Every servo also draws its standby current
+    V x I_standby (left out with ``standby=False``: the motors alone).
+    """
+    tau, _, current, emf = _motor_state(torque, joint_velocity, motor, current_a, back_emf_v)
+    per_joint = np.maximum(current * (current * motor.resistance_ohm + emf), 0.0)
+    total = np.sum(per_joint, axis=-1)
+    return total + motor.standby_power_w(tau.shape[-1]) if standby else total
 
 
 def joint_tracking_error(commanded: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -487,16 +591,27 @@ class DelayedTrackingError:
         return joint_tracking_error(past, sample["joint_pos"])
 
 
+def _electrical_channel(motor: MotorModel, standby: bool
+                        ) -> Callable[[Mapping[str, np.ndarray]], np.ndarray]:
+    def channel(s: Mapping[str, np.ndarray]) -> np.ndarray:
+        return electrical_power(s["joint_torque"], s["joint_vel"], motor,
+                                s.get("motor_current_a"), s.get("motor_back_emf_v"),
+                                standby=standby)
+    return channel
+
+
 def tick_channels(delay_steps: int, motor: MotorModel
                   ) -> dict[str, Callable[[Mapping[str, np.ndarray]], np.ndarray]]:
     """The per-tick quantities every episode records, derived from the tick's sample (fresh
-    stateful channels for one episode): mechanical power, electrical power, the raw and the
-    delayed tracking error. Recording them instead of the joint arrays keeps long course
-    trials small; :func:`locomotion_metrics` reads them."""
+    stateful channels for one episode): mechanical power, electrical power (with and
+    without the standby current: ``electrical_power_w``, ``motor_power_w``; from the
+    simulated motor's own current and back-EMF where the plant reports them), the raw and
+    the delayed tracking error. Recording them instead of the joint arrays keeps long
+    course trials small; :func:`locomotion_metrics` reads them."""
     return {
         "power_w": lambda s: mechanical_power(s["joint_torque"], s["joint_vel"]),
-        "electrical_power_w": lambda s: electrical_power(s["joint_torque"], s["joint_vel"],
-                                                         motor),
+        "electrical_power_w": _electrical_channel(motor, standby=True),
+        "motor_power_w": _electrical_channel(motor, standby=False),
         "tracking_error": lambda s: joint_tracking_error(s["applied_command"], s["joint_pos"]),
         "tracking_error_delayed": DelayedTrackingError(delay_steps),
     }
@@ -514,24 +629,34 @@ def locomotion_metrics(w: Mapping[str, np.ndarray], mass_kg: float,
     forward motion), ``mean_electrical_power_w`` and ``cost_of_transport_electrical``
     (:func:`electrical_power`), ``tracking_error_delayed`` (against the delayed forward
     model) and ``tracking_error`` (raw), ``heading_error`` (rad), ``roll`` and ``tilt``
-    (mean |angle|, rad) and ``slippage``.
+    (mean |angle|, rad), ``slippage`` (the paper's literal figure, :func:`slippage`) and
+    ``slippage_settled`` (the converging one, :func:`slippage_settled`; NaN without
+    ``foot_speed_horizontal``). ``mean_motor_power_w`` and
+    ``cost_of_transport_electrical_no_standby`` are the electrical figures without the
+    servos' standby current (``motor_power_w``).
     """
     p = _arr(w["progress_m"], "progress_m", 2)
     duration_s = max(p.shape[1] - 1, 1) / _positive(control_rate_hz, "control_rate_hz")
     speed = (p[:, -1] - p[:, 0]) / duration_s
     power, electrical = w["power_w"], w["electrical_power_w"]
+    motors = w["motor_power_w"]
+    horizontal = w.get("foot_speed_horizontal")
     return {
         "speed_mps": speed,
         "mean_power_w": np.mean(power, axis=1),
         "cost_of_transport": cost_of_transport(power, speed, mass_kg),
         "mean_electrical_power_w": np.mean(electrical, axis=1),
         "cost_of_transport_electrical": cost_of_transport(electrical, speed, mass_kg),
+        "mean_motor_power_w": np.mean(motors, axis=1),
+        "cost_of_transport_electrical_no_standby": cost_of_transport(motors, speed, mass_kg),
         "tracking_error_delayed": np.mean(w["tracking_error_delayed"], axis=1),
         "tracking_error": np.mean(w["tracking_error"], axis=1),
         "heading_error": heading_error(w["yaw"], w["desired_heading"]),
         "roll": mean_abs(w["roll"]),
         "tilt": mean_abs(w["pitch"]),
         "slippage": slippage(w["foot_speed"], w["foot_contact"]),
+        "slippage_settled": (np.full(p.shape[0], np.nan) if horizontal is None else
+                             slippage_settled(horizontal, w["foot_contact"])),
     }
 
 

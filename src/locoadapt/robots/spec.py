@@ -26,50 +26,95 @@ def _frozen(a) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ServoSpec:
-    """Figures of one position-controlled DC servo (output side of the gear train).
+    """One position-controlled DC servo as a DC-motor model (output side of the gear train).
 
-    The servo runs in position mode with a saturating P controller; its output torque
-    follows the DC motor's torque-speed line
+    The motor: winding resistance R, torque constant Kt (output torque per ampere, gear
+    losses included) and back-EMF constant Ke (volts per rad/s of the output). The built-in
+    P controller sets the PWM duty u = clip((target - position) / full_pwm_error, -1, 1),
+    so the winding sees u V, the current is I = (u V - Ke omega) / R and the output torque
 
-        tau = stall_torque * u - (stall_torque / no_load_speed) * omega,
-        u = clip((target - position) / full_pwm_error, -1, 1).
+        tau = Kt I = (Kt V / R) u - (Kt Ke / R) omega
+            = stall_torque * u - (stall_torque / no_load_speed) * omega,
 
-    In MuJoCo this is a ``<position>`` actuator with ``kp = stall_torque / full_pwm_error``
-    and ``forcerange = +-stall_torque`` (the clipped first term) plus passive joint damping
-    ``stall_torque / no_load_speed`` (the back-EMF term, integrated implicitly). Speed
-    therefore saturates along the torque-speed line, never at a hard cap.
-    ``motor_performance`` (1.0 nominal, 0.7 = 30% slower) divides the back-EMF damping:
-    the speed reached for a given torque is ``motor_performance`` times the nominal one,
-    the stall torque is unchanged.
+    the torque-speed line. In MuJoCo this is a ``<position>`` actuator with
+    ``kp = stall_torque / full_pwm_error`` and ``forcerange = +-stall_torque`` (the clipped
+    first term) plus passive joint damping ``Kt Ke / R`` (the back-EMF term, integrated
+    implicitly): :meth:`actuator` gives these numbers, the MJCF is generated from them and
+    the electrical power (:attr:`motor_model`, :func:`locoadapt.metrics.electrical_power`)
+    comes from the same R, Kt, Ke. Speed saturates along the line, never at a hard cap.
+    ``motor_performance`` (1.0 nominal, 0.7 = 30% slower) divides the back-EMF damping, i.e.
+    scales Ke by 1 / motor_performance: the speed reached for a given torque is
+    ``motor_performance`` times the nominal one, the stall torque is unchanged.
 
-    Electrical figures (datasheet): ``supply_voltage_v``, ``stall_current_a`` and
-    ``standby_current_a`` give the winding resistance and torque constant of the DC-motor
-    model used for the electrical power (see :mod:`locoadapt.metrics`).
+    Losses of the model, per servo: copper I^2 R, the gear train's (Ke - Kt) I omega (it
+    passes Kt / Ke of the motor's torque), the gear train's Coulomb friction
+    ``frictionloss_nm`` (a MuJoCo joint frictionloss, inside the output's mechanical work),
+    and the electronics' standby current.
     """
 
-    stall_torque_nm: float
-    no_load_speed_radps: float
+    supply_voltage_v: float
+    winding_resistance_ohm: float
+    torque_constant_nm_per_a: float
+    back_emf_constant_vs_per_rad: float
     full_pwm_error_rad: float
     armature_kgm2: float
     frictionloss_nm: float
-    supply_voltage_v: float
-    stall_current_a: float
     standby_current_a: float
+
+    def __post_init__(self) -> None:
+        for name in ("supply_voltage_v", "winding_resistance_ohm", "torque_constant_nm_per_a",
+                     "back_emf_constant_vs_per_rad", "full_pwm_error_rad"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"ServoSpec.{name}: expected a finite number > 0, got {v!r}")
+
+    @property
+    def stall_torque_nm(self) -> float:
+        """Torque at full PWM and zero speed, Kt V / R (N m)."""
+        return self.torque_constant_nm_per_a * self.supply_voltage_v / self.winding_resistance_ohm
+
+    @property
+    def stall_current_a(self) -> float:
+        """Current at stall, V / R (A)."""
+        return self.supply_voltage_v / self.winding_resistance_ohm
+
+    @property
+    def no_load_speed_radps(self) -> float:
+        """Speed at full PWM and zero torque, V / Ke (rad/s)."""
+        return self.supply_voltage_v / self.back_emf_constant_vs_per_rad
 
     @property
     def damping_nms_per_rad(self) -> float:
-        """Back-EMF damping, the slope of the torque-speed line (N m s / rad)."""
-        return self.stall_torque_nm / self.no_load_speed_radps
+        """Back-EMF damping, the slope of the torque-speed line, Kt Ke / R (N m s / rad)."""
+        return (self.torque_constant_nm_per_a * self.back_emf_constant_vs_per_rad
+                / self.winding_resistance_ohm)
 
     @property
-    def winding_resistance_ohm(self) -> float:
-        """R = V / I_stall (the motor at stall draws V / R)."""
-        return self.supply_voltage_v / self.stall_current_a
+    def kp_nm_per_rad(self) -> float:
+        """Position gain of the MuJoCo actuator: stall torque / full-PWM error (N m / rad)."""
+        return self.stall_torque_nm / self.full_pwm_error_rad
 
     @property
-    def torque_constant_nm_per_a(self) -> float:
-        """Output torque per ampere, gear train included: stall torque / stall current."""
-        return self.stall_torque_nm / self.stall_current_a
+    def gear_efficiency(self) -> float:
+        """Kt / Ke: the share of the motor's torque the gear train passes."""
+        return self.torque_constant_nm_per_a / self.back_emf_constant_vs_per_rad
+
+    def actuator(self) -> dict[str, float]:
+        """The MuJoCo parameters of this servo: position gain ``kp`` (N m / rad), the
+        ``forcerange`` bound (N m), joint ``damping`` (N m s / rad), ``armature`` (kg m^2),
+        ``frictionloss`` (N m)."""
+        return {"kp": self.kp_nm_per_rad, "forcerange": self.stall_torque_nm,
+                "damping": self.damping_nms_per_rad, "armature": self.armature_kgm2,
+                "frictionloss": self.frictionloss_nm}
+
+    @property
+    def motor_model(self) -> MotorModel:
+        """The DC-motor model of the electrical power (see :mod:`locoadapt.metrics`)."""
+        return MotorModel(resistance_ohm=self.winding_resistance_ohm,
+                          torque_constant_nm_per_a=self.torque_constant_nm_per_a,
+                          back_emf_constant_vs_per_rad=self.back_emf_constant_vs_per_rad,
+                          supply_voltage_v=self.supply_voltage_v,
+                          standby_current_a=self.standby_current_a)
 
     def damping_for(self, motor_performance: np.ndarray | float) -> np.ndarray:
         """Joint damping (N m s / rad) that gives ``motor_performance`` x the nominal speed."""
@@ -183,11 +228,7 @@ class RobotSpec:
     @property
     def motor_model(self) -> MotorModel:
         """The servos' DC-motor model for the electrical power (see :mod:`locoadapt.metrics`)."""
-        s = self.servo
-        return MotorModel(resistance_ohm=s.winding_resistance_ohm,
-                          torque_constant_nm_per_a=s.torque_constant_nm_per_a,
-                          supply_voltage_v=s.supply_voltage_v,
-                          standby_current_a=s.standby_current_a)
+        return self.servo.motor_model
 
     def touch_sensor(self, leg: str) -> str:
         return f"{leg}{self.sensors.touch_suffix}"

@@ -35,6 +35,11 @@ class Observation:
         obstacle: (n,) bool, the binary obstacle signal (range below the threshold).
         body_pos: (n, 3) base position (m) -- for metrics and path following.
         body_vel: (n, 3) base linear velocity in the world frame (m/s) -- metrics only.
+        foot_speed_horizontal: (n, L) foot tip speed along the ground (m/s), or None
+            where the plant has no feet to measure -- metrics only.
+        motor_current_a: (n, J) the servo motors' winding current (A), or None -- the
+            simulated motor's own (per-servo variation and motor performance included).
+        motor_back_emf_v: (n, J) the motors' back-EMF (V), or None (as the current).
     """
 
     time_s: np.ndarray
@@ -52,6 +57,9 @@ class Observation:
     obstacle: np.ndarray
     body_pos: np.ndarray
     body_vel: np.ndarray
+    foot_speed_horizontal: np.ndarray | None = None
+    motor_current_a: np.ndarray | None = None
+    motor_back_emf_v: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -326,7 +326,10 @@ class BatchSimulation:
         roll, pitch, yaw = quat_to_rpy(quat)
         sd = self.sensordata
         jvel = self.qvel[:, self._vadr]
-        torque = self.actuator_force[:, self._act] - self._damping[:, self._vadr] * jvel
+        damping = self._damping[:, self._vadr]
+        torque = self.actuator_force[:, self._act] - damping * jvel
+        current, back_emf = self._motor_readouts(torque, jvel, damping)
+        foot_vel = sd[:, self._s_footvel]
         rng = sd[:, self._s_range].copy()
         return Observation(
             time_s=np.full(self.n_sims, self.time_s),
@@ -339,12 +342,32 @@ class BatchSimulation:
             yaw=self._yaw(yaw),
             gyro=sd[:, self._s_gyro].copy(),
             foot_contact=sd[:, self._s_touch] > self.robot.foot_touch_threshold_n,
-            foot_speed=np.linalg.norm(sd[:, self._s_footvel], axis=2),
+            foot_speed=np.linalg.norm(foot_vel, axis=2),
             range_m=rng,
             obstacle=obstacle_signal(rng, self.robot.obstacle_threshold_m),
             body_pos=q[:, self._root_q : self._root_q + 3].copy(),
             body_vel=self.qvel[:, self._root_v : self._root_v + 3].copy(),
+            foot_speed_horizontal=np.linalg.norm(foot_vel[..., :2], axis=2),
+            motor_current_a=current,
+            motor_back_emf_v=back_emf,
         )
+
+    def _motor_readouts(self, torque: np.ndarray, jvel: np.ndarray, damping: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """The servo motors' current I and back-EMF e (n, J), from the actuator each
+        simulation runs with (its strength, speed and motor performance included) and the
+        robot's DC-motor model (:class:`~locoadapt.robots.spec.ServoSpec`): the actuator's
+        force bound is the stall torque Kt V / R, so Kt = bound R / V; its damping is
+        Kt Ke / R, so Ke = damping R / Kt; then I = tau / Kt and e = Ke omega."""
+        servo = self.robot.servo
+        if self._varied is not None and "actuator_forcerange" in self._varied:
+            bound = self._varied["actuator_forcerange"][0][:, self._act, 1]
+        else:
+            bound = self.model.actuator_forcerange[self._act, 1][None, :]
+        r_over_v = servo.winding_resistance_ohm / servo.supply_voltage_v
+        kt = bound * r_over_v
+        ke = damping * servo.winding_resistance_ohm / kt
+        return torque / kt, ke * jvel
 
     def get_data(self, sim: int = 0) -> mujoco.MjData:
         """A full MjData of simulation ``sim`` (for rendering)."""

@@ -120,20 +120,41 @@ STANDING_POSE_RAD: dict[str, float] = {"tc": 0.0, "cf": 0.35, "ft": -1.75}
 STANDING_POSE = np.tile([STANDING_POSE_RAD[j] for j in JOINTS], N_LEGS)
 """(18,) standing joint targets, leg-major."""
 
-# --- Dynamixel XM430-W350 at 12 V (FACTS.md section 2) --------------------------------
+# --- Dynamixel XM430-W350 at 12 V (FACTS.md section 2): the datasheet figures ---------
+supply_voltage_v = 12.0
 stall_torque_nm = 4.1
+"""Datasheet stall torque at 12 V (output shaft)."""
 no_load_speed_radps = 4.8
+"""Datasheet no-load speed at 12 V (46 rpm)."""
+stall_current_a = 2.3
+"""Datasheet stall current at 12 V."""
+standby_current_a = 0.04
+"""Current of an idle servo (its electronics), drawn whatever the motor does."""
 full_pwm_error_rad = 0.22
 """Position error at which the built-in P controller saturates the PWM (estimate)."""
-servo_kp_nm_per_rad = stall_torque_nm / full_pwm_error_rad
-back_emf_damping_nms_per_rad = stall_torque_nm / no_load_speed_radps
 armature_kgm2 = 0.045
+"""Rotor inertia reflected to the output (MuJoCo joint armature)."""
 frictionloss_nm = 0.03
-supply_voltage_v = 12.0
-stall_current_a = 2.3
-"""Datasheet stall current at 12 V: winding resistance 12 / 2.3 = 5.2 ohm, output torque
-constant 4.1 / 2.3 = 1.8 N m / A (gear losses included)."""
-standby_current_a = 0.04
+"""Coulomb friction of the gear train at the output (MuJoCo joint frictionloss)."""
+
+# --- the servo's DC-motor model (output side of the gear train) ------------------------
+# The ONE model of the servo: the MuJoCo actuator (robots/morf/generate.py) and the
+# electrical power (locoadapt.metrics.electrical_power) are both derived from these three
+# constants and the supply voltage, through robots.spec.ServoSpec.
+winding_resistance_ohm = supply_voltage_v / stall_current_a
+"""R = V / I_stall = 5.22 ohm: at stall the winding alone limits the current."""
+torque_constant_nm_per_a = stall_torque_nm / stall_current_a
+"""Kt = tau_stall / I_stall = 1.783 N m / A: output torque per ampere, gear losses included."""
+back_emf_constant_vs_per_rad = supply_voltage_v / no_load_speed_radps
+"""Ke = V / omega_no_load = 2.50 V s / rad (output speed): at no load the back-EMF meets
+the supply. Ke > Kt: the gear train passes Kt / Ke = 71% of the motor's torque (its
+efficiency, the gear loss (Ke - Kt) I omega)."""
+servo_kp_nm_per_rad = (torque_constant_nm_per_a * supply_voltage_v / winding_resistance_ohm
+                       / full_pwm_error_rad)
+"""Position gain of the MuJoCo actuator: stall torque (Kt V / R) over the full-PWM error."""
+back_emf_damping_nms_per_rad = (torque_constant_nm_per_a * back_emf_constant_vs_per_rad
+                                / winding_resistance_ohm)
+"""Slope of the torque-speed line, Kt Ke / R = stall torque / no-load speed = 0.854 N m s/rad."""
 
 # --- control -----------------------------------------------------------------------
 control_rate_hz = 60.0
