@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from locoadapt.experiments.robot_report import foot_positions, leg_lengths_m
-from locoadapt.robots.morf import MJCF_PATH, generate
+from locoadapt.robots.morf import MJCF_PATH, MORF, generate
 from locoadapt.robots.morf import constants as c
 
 
@@ -61,3 +61,19 @@ def test_standing_pose_feet_on_ground(model):
     """At the standing pose and the initial height the foot spheres just touch z=0."""
     feet = foot_positions(model, c.STANDING_POSE)
     assert np.allclose(feet[:, 2] - c.foot_radius_m, 0.0, atol=0.004)
+
+
+def test_actuators_are_the_servo_specs_dc_motor(model):
+    """Every joint's MuJoCo servo comes from the one DC-motor model: kp = (Kt V / R) / the
+    full-PWM error, force bound Kt V / R (4.1 N m), damping Kt Ke / R (the torque-speed
+    line's slope, 4.1 / 4.8 N m s / rad), to the MJCF's 6 digits."""
+    s = MORF.servo
+    assert s.stall_torque_nm == pytest.approx(4.1) and s.no_load_speed_radps == pytest.approx(4.8)
+    assert s.gear_efficiency == pytest.approx(1.783 / 2.5, rel=1e-3)
+    a = s.actuator()
+    for name in MORF.joint_names:
+        act, dof = model.actuator(name), model.jnt_dofadr[model.joint(name).id]
+        assert act.gainprm[0] == pytest.approx(a["kp"], rel=1e-6)
+        assert act.forcerange[1] == pytest.approx(a["forcerange"], rel=1e-6)
+        assert model.dof_damping[dof] == pytest.approx(a["damping"], rel=1e-6)
+        assert model.dof_frictionloss[dof] == pytest.approx(a["frictionloss"])

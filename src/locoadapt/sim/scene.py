@@ -97,3 +97,35 @@ def build_model(
             objtype=mujoco.mjtObj.mjOBJ_BODY, solref=[0.005, 1.0],
         )
     return spec.compile()
+
+
+SERVO_BENCH_JOINT = "servo"
+"""Name of the one joint (and actuator) of :func:`servo_bench_model`."""
+
+
+def servo_bench_model(servo, *, arm_mass_kg: float = 0.2, arm_length_m: float = 0.1,
+                      timestep_s: float = 1e-4, gravity: bool = True) -> mujoco.MjModel:
+    """One servo on a test bench: a horizontal hinge driving a point-mass arm
+    (``arm_mass_kg`` at ``arm_length_m``, hanging down at 0 rad), with the MuJoCo actuator
+    derived from ``servo`` (a :class:`~locoadapt.robots.spec.ServoSpec`: position gain,
+    force bound, back-EMF damping, armature, gear friction; :meth:`ServoSpec.actuator`)
+    exactly as the robot's joints are. For the energy balance and the measured response of
+    the servo."""
+    a = servo.actuator()
+    g = "0 0 -9.81" if gravity else "0 0 0"
+    xml = f"""<mujoco model="servo_bench">
+  <option timestep="{timestep_s:.10g}" integrator="implicitfast" gravity="{g}"/>
+  <worldbody>
+    <body name="arm">
+      <joint name="{SERVO_BENCH_JOINT}" type="hinge" axis="1 0 0" damping="{a['damping']:.17g}"
+             armature="{a['armature']:.17g}" frictionloss="{a['frictionloss']:.17g}"/>
+      <geom type="sphere" size="0.01" pos="0 0 {-arm_length_m:.17g}" mass="{arm_mass_kg:.17g}"
+            contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <position name="{SERVO_BENCH_JOINT}" joint="{SERVO_BENCH_JOINT}" kp="{a['kp']:.17g}"
+              forcerange="{-a['forcerange']:.17g} {a['forcerange']:.17g}" ctrlrange="-3.1 3.1"/>
+  </actuator>
+</mujoco>"""
+    return mujoco.MjModel.from_xml_string(xml)
