@@ -66,14 +66,14 @@ def test_standing_pose_feet_on_ground(model):
 def test_actuators_are_the_servo_specs_dc_motor(model):
     """Every joint's MuJoCo servo comes from the one DC-motor model: kp = (Kt V / R) / the
     full-PWM error, force bound Kt V / R (4.1 N m), damping Kt Ke / R (the torque-speed
-    line's slope, 4.1 / 4.8 N m s / rad), to the MJCF's 6 digits."""
+    line's slope, 4.1 / 4.8 N m s / rad), to the MJCF's 6 significant digits."""
     s = MORF.servo
     assert s.stall_torque_nm == pytest.approx(4.1) and s.no_load_speed_radps == pytest.approx(4.8)
     assert s.gear_efficiency == pytest.approx(1.783 / 2.5, rel=1e-3)
     a = s.actuator()
     for name in MORF.joint_names:
         act, dof = model.actuator(name), model.jnt_dofadr[model.joint(name).id]
-        assert act.gainprm[0] == pytest.approx(a["kp"], rel=1e-6)
-        assert act.forcerange[1] == pytest.approx(a["forcerange"], rel=1e-6)
-        assert model.dof_damping[dof] == pytest.approx(a["damping"], rel=1e-6)
+        assert act.gainprm[0] == pytest.approx(a["kp"], rel=1e-5)
+        assert act.forcerange[1] == pytest.approx(a["forcerange"], rel=1e-5)
+        assert model.dof_damping[dof] == pytest.approx(a["damping"], rel=1e-5)
         assert model.dof_frictionloss[dof] == pytest.approx(a["frictionloss"])
