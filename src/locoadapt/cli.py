@@ -57,6 +57,26 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _physics_timestep(text: str) -> float:
+    """A MuJoCo timestep: ``1/1920`` or ``0.000520833``, a whole number of substeps per
+    control tick of the robot (MORF: 60 Hz)."""
+    from locoadapt.robots.morf import MORF
+
+    expected = (f"expected a timestep in s that divides the {MORF.control_rate_hz:g} Hz "
+                f"control tick, as 1/N (1/240, 1/480, 1/960, 1/1920)")
+    try:
+        num, _, den = text.partition("/")
+        v = float(num) / float(den) if den else float(num)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"{expected}, got {text}")
+    substeps = 1.0 / (MORF.control_rate_hz * v)
+    if round(substeps) < 1 or abs(substeps - round(substeps)) > 1e-6 or substeps > 10000:
+        raise argparse.ArgumentTypeError(f"{expected} (at most 10000 substeps), got {text}")
+    return 1.0 / (MORF.control_rate_hz * round(substeps))
+
+
 def _file_path(text: str) -> Path:
     """An output file name (a trailing slash names a folder: refused here, since a Path
     drops it)."""
@@ -118,6 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
     ev.add_argument("--out", type=Path, default=None)
+    ev.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
     co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
@@ -139,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--out", type=Path, default=Path("runs/course"))
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
+    co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
 
     rp = sub.add_parser("reproduce", help="the whole paper in one command (report.md)")
     rp.add_argument("--quick", action="store_true", help="small version for CI (< 3 min)")
@@ -148,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the trials")
     rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
     rp.add_argument("--threads", type=_non_negative_int, default=0)
+    rp.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep of the course trials, e.g. 1/1920 (default: the "
+                    "robot's, 1/480; not with --learn)")
 
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
     vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
@@ -528,7 +555,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                       budget.RECORD_ALL_BYTES_PER_TICK, args.threads, batches=runs, kept=runs)
     weights = _weights(args.weights)
     cfg = EvaluateConfig(task=args.task, rollouts=args.rollouts, seed=args.seed,
-                         threads=args.threads, variation=VARIATIONS[args.variation])
+                         threads=args.threads, variation=VARIATIONS[args.variation],
+                         physics_timestep_s=args.physics_timestep)
     with _locked(out):
         rep = evaluate(cfg, weights, out)
     _print_eval(Console(), rep)
@@ -618,7 +646,8 @@ def _course(args: argparse.Namespace) -> int:
     controller = ControllerSpec(adaptive=args.controller == "dil", frequency_hz=args.frequency)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
-                       variation=VARIATIONS[args.variation], threads=args.threads)
+                       variation=VARIATIONS[args.variation], threads=args.threads,
+                       physics_timestep_s=args.physics_timestep)
     if controller.adaptive and args.frequency != 0.30:
         print("note: --frequency sets the DIL's start frequency")
     with _locked(args.out):
@@ -687,13 +716,17 @@ def _demo(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     _out_dir(args.out)
     budget.check_threads(args.threads)
+    if args.learn and args.physics_timestep is not None:
+        raise UserError("--physics-timestep: not with --learn (learning runs at the robot's "
+                        "timestep; relearn with `make weights` after changing it)")
     from locoadapt.experiments.reproduce import ReproduceConfig, reproduce
     from locoadapt.sim.randomize import VARIATIONS
 
     with _locked(args.out):
         path = reproduce(ReproduceConfig(out=args.out, quick=args.quick, learn=args.learn,
                                          variation=VARIATIONS[args.variation], seed=args.seed,
-                                         threads=args.threads))
+                                         threads=args.threads,
+                                         physics_timestep_s=args.physics_timestep))
     print(f"report written to {path}")
     return 0
 

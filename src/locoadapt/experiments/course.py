@@ -86,13 +86,15 @@ class CourseConfig:
     noise: SensorNoise | None = None
     variation: Variation = DEFAULT_VARIATION
     threads: int = 0
+    physics_timestep_s: float | None = None
+    """MuJoCo timestep (None: the robot's)."""
 
 
 COURSE_CHANNELS: Mapping[str, Callable | None] = {
     "time_s": None, "frequency_hz": None, "filtered_error": None, "section": None,
     "progress_m": None, "motor_performance": None, "body_pos": None, "yaw": None,
     "desired_heading": None, "roll": None, "pitch": None, "foot_speed": None,
-    "foot_contact": None,
+    "foot_contact": None, "foot_speed_horizontal": None,
 }
 """What a course trial records per tick besides the runner's per-tick channels (power,
 electrical power, tracking errors): scalars and per-leg arrays only (a 1000 s trial of 18
@@ -144,7 +146,8 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     task = course_task(layout, robot, cfg)
     n = cfg.trials
     model = task.build_model() if build_model is None else build_model(task)
-    sim = BatchSimulation(model, n, robot, SimulationConfig(n_threads=cfg.threads))
+    sim = BatchSimulation(model, n, robot, SimulationConfig(
+        n_threads=cfg.threads, physics_timestep_s=cfg.physics_timestep_s))
     modules = registered_modules()
     ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, modules),
                            cfg.controller.config(robot))

@@ -38,15 +38,20 @@ class EvaluateConfig:
     threads: int = 0
     frequency_hz: float = 0.30
     variation: Variation = DEFAULT_VARIATION
+    physics_timestep_s: float | None = None
+    """MuJoCo timestep (None: the robot's)."""
 
 
 def rollouts(task: Task, weights: WeightSet, n: int, seed: int,
              enabled: Sequence[SubBehaviour], threads: int = 0,
-             frequency_hz: float = 0.30, model: Any = None) -> RolloutResult:
+             frequency_hz: float = 0.30, model: Any = None,
+             physics_timestep_s: float | None = None) -> RolloutResult:
     """``n`` seeded rollouts of ``task`` with the ``enabled`` modules (the others zero), in
-    ``model`` (default the task's compiled scene)."""
+    ``model`` (default the task's compiled scene), at ``physics_timestep_s`` (None: the
+    robot's)."""
     model = task.build_model() if model is None else model
-    sim = BatchSimulation(model, n, task.robot, SimulationConfig(n_threads=threads))
+    sim = BatchSimulation(model, n, task.robot, SimulationConfig(
+        n_threads=threads, physics_timestep_s=physics_timestep_s))
     modules = registered_modules()
     ctrl = make_controller(task.robot, n, weights.base,
                            weights.module_stack(modules, enabled),
@@ -93,10 +98,12 @@ def evaluate(cfg: EvaluateConfig, weights: WeightSet, out_dir: Path | None = Non
 
     def run(enabled):
         return rollouts(task, weights, cfg.rollouts, cfg.seed, enabled, cfg.threads,
-                        cfg.frequency_hz)
+                        cfg.frequency_hz, physics_timestep_s=cfg.physics_timestep_s)
 
     results = {"with": run(task.uses_modules)}
     report: dict[str, Any] = {"task": cfg.task, "seed": cfg.seed, "n": cfg.rollouts,
+                              "physics_timestep_s": cfg.physics_timestep_s
+                              or weights.robot.physics_timestep_s,
                               "variation": vars(cfg.variation),
                               "with_modules": [m.name for m in task.uses_modules],
                               "with": summarize(task, results["with"])}

@@ -105,6 +105,8 @@ class ReproduceConfig:
     variation: Variation = DEFAULT_VARIATION
     seed: int = 0
     threads: int = 0
+    physics_timestep_s: float | None = None
+    """MuJoCo timestep of the course trials (None: the robot's)."""
 
 
 @dataclass
@@ -258,7 +260,8 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     runs: dict[str, CourseRun] = {}
     for controller in CONTROLLERS:
         run = run_course(CourseConfig(controller=controller, trials=trials, seed=cfg.seed,
-                                      variation=cfg.variation, threads=cfg.threads),
+                                      variation=cfg.variation, threads=cfg.threads,
+                                      physics_timestep_s=cfg.physics_timestep_s),
                          weights, layout)
         runs[controller.label] = run
     write_outputs(out / "course", runs, layout)

@@ -1,0 +1,37 @@
+"""``--physics-timestep`` on evaluate, course and reproduce (issue 16): parsed as ``1/N``
+or a number, refused (one line, exit 2) where it does not divide the control tick, and
+applied: an evaluation at 1/240 s runs 4 substeps a tick and says so in its output."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from locoadapt.cli import main
+
+LOCOADAPT = [sys.executable, "-m", "locoadapt.cli"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["course", "--physics-timestep", "1/1000"], "divides the 60 Hz control tick"),
+    (["evaluate", "walk", "--physics-timestep", "abc"], "'abc'"),
+    (["reproduce", "--physics-timestep=-1/480"], "got -1/480"),
+    (["reproduce", "--learn", "--physics-timestep", "1/960"], "not with --learn"),
+])
+def test_bad_timestep_is_one_line_and_exit_2(argv, needle, tmp_path):
+    proc = subprocess.run(LOCOADAPT + argv + ["--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert needle in lines[-1] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "walk", "--rollouts", "1", "--threads", "1",
+                 "--physics-timestep", "1/240", "--out", str(out)]) == 0
+    rep = json.loads((out / "evaluation.json").read_text())
+    assert rep["physics_timestep_s"] == pytest.approx(1 / 240)
+    assert rep["with"]["slippage_settled"]["mean"] is not None
