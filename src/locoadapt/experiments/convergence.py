@@ -1,0 +1,227 @@
+"""Convergence of the reported figures in the physics timestep (issue 16, item 1).
+
+Straight walks of the shipped weights at fixed CPG frequencies, each at every timestep of
+``timesteps_s`` with the same seeds (the same trial-to-trial variation draws and initial
+perturbations: common random numbers), give every walking figure per rollout: distance
+and speed, both tracking errors, roll, tilt, both slippage figures (the paper's literal
+one and the settled-stance one, :func:`locoadapt.metrics.slippage_settled`), the
+mechanical and electrical CoT (with and without standby). The reference is the finest
+timestep. For each figure, frequency and timestep the study reports the mean, the
+discretisation error (mean of the paired differences to the reference), the figure's
+noise floor (twice the standard error of its mean over the rollouts, about a 95% band:
+how well the rollouts know the figure) and the paired floor (twice the standard error of
+the paired differences: whether the error itself is resolved). A figure is **converged**
+at a frequency when its two finest values agree within its noise floor.
+
+Not covered here (a DIL walk needs about 100 s to settle, beyond this study's budget on
+two cores): the DIL's settled frequency and rise time, heading error (straight walks
+have no target to steer to) and getting stuck (no steps). Run ``locoadapt course
+--physics-timestep DT`` for those.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locoadapt.episode import make_controller, run_episode
+from locoadapt.experiments.course import ControllerSpec
+from locoadapt.io import atomic_files, deferred_interrupts, save_json_atomic, write_text_atomic
+from locoadapt.learn.rollout import score
+from locoadapt.learn.weights import WeightSet
+from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
+from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.tasks import get_task, registered_modules
+
+FIGURES: tuple[str, ...] = (
+    "distance", "speed_mps", "tracking_error_delayed", "tracking_error", "roll", "tilt",
+    "slippage", "slippage_settled", "cost_of_transport", "cost_of_transport_electrical",
+    "cost_of_transport_electrical_no_standby",
+)
+"""The figures the study judges (metric names of :func:`locoadapt.metrics.locomotion_metrics`
+plus the reward term ``distance``)."""
+
+DEFAULT_TIMESTEPS_S: tuple[float, ...] = (1 / 240, 1 / 480, 1 / 960, 1 / 1920)
+DEFAULT_FREQUENCIES_HZ: tuple[float, ...] = (0.30, 1.10, 1.60)
+
+
+@dataclass(frozen=True)
+class ConvergenceConfig:
+    """The study's size: ``rollouts`` seeded walks of ``seconds`` per (timestep,
+    frequency), with trial-to-trial ``variation``, on ``threads`` threads (0 = all)."""
+
+    timesteps_s: tuple[float, ...] = DEFAULT_TIMESTEPS_S
+    frequencies_hz: tuple[float, ...] = DEFAULT_FREQUENCIES_HZ
+    rollouts: int = 8
+    seconds: float = 10.0
+    seed: int = 0
+    threads: int = 0
+    variation: Variation = DEFAULT_VARIATION
+
+    def __post_init__(self) -> None:
+        if len(self.timesteps_s) < 2:
+            raise ValueError("ConvergenceConfig.timesteps_s: expected at least two timesteps")
+        if self.rollouts < 2:
+            raise ValueError("ConvergenceConfig.rollouts: expected at least 2 (a noise floor "
+                             "needs a spread)")
+        if not self.seconds > 1.5:
+            raise ValueError("ConvergenceConfig.seconds: expected more than 1.5 s (the robot "
+                             "is released at 1 s, metrics start at 1.3 s)")
+
+
+def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: float, n: int,
+                 seconds: float, seed: int, threads: int = 0,
+                 variation: Variation = DEFAULT_VARIATION) -> dict[str, np.ndarray]:
+    """Every walking figure of ``n`` seeded straight walks of ``seconds`` (n,) each, at
+    ``timestep_s``; the seeds do not depend on the timestep (common random numbers).
+    Also ``mean_frequency_hz`` (the CPG's, over the metrics window)."""
+    robot = weights.robot
+    task = replace(get_task("walk", robot), duration_s=float(seconds), variation=variation)
+    sim = BatchSimulation(task.build_model(), n, robot,
+                          SimulationConfig(n_threads=threads, physics_timestep_s=timestep_s))
+    modules = registered_modules()
+    ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, ()),
+                           controller.config(robot))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 16]))
+    res = score(task, run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=0.02))
+    out = {k: np.asarray(v, float) for k, v in res.metrics.items()}
+    out["distance"] = np.where(res.unstable, np.nan, np.asarray(res.terms["distance"], float))
+    w = res.episode.recording.window(task.metrics_start_tick)
+    out["mean_frequency_hz"] = np.mean(w["frequency_hz"], axis=1)
+    return out
+
+
+def judge(values: dict[float, np.ndarray]) -> dict[str, Any]:
+    """Discretisation errors of one figure at one frequency: ``values`` maps timestep ->
+    per-rollout values (same seeds). The reference is the finest timestep. Per timestep:
+    the mean, the error (mean paired difference to the reference), the figure's noise
+    floor (2 x the standard error of the reference's mean over the rollouts: how well the
+    rollouts know the figure) and ``paired_floor`` (2 x the standard error of the paired
+    differences: whether the error itself is resolved). ``converged``: the two finest
+    agree within the noise floor (None when a value is missing)."""
+    steps = sorted(values, reverse=True)          # coarse -> fine
+    ref = np.asarray(values[steps[-1]], float)
+    rows = []
+    for dt in steps:
+        v = np.asarray(values[dt], float)
+        ok = np.isfinite(v) & np.isfinite(ref)
+        diff = v[ok] - ref[ok]
+        mean = float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else None
+        err = float(np.mean(diff)) if diff.size else None
+        two_se = (lambda x: float(2 * np.std(x, ddof=1) / math.sqrt(x.size))
+                  if x.size >= 2 else None)
+        ref_mean = float(np.mean(ref[ok])) if ok.any() else None
+        rows.append({"timestep_s": dt, "substeps_per_tick": None, "mean": mean, "error": err,
+                     "noise_floor": two_se(ref[ok]), "paired_floor": two_se(diff),
+                     "n": int(ok.sum()),
+                     "relative_error": (None if err is None or not ref_mean
+                                        else err / ref_mean)})
+    second = rows[-2]
+    converged = (None if second["error"] is None or second["noise_floor"] is None else
+                 bool(abs(second["error"]) <= second["noise_floor"]))
+    return {"rows": rows, "converged": converged}
+
+
+def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
+              ) -> dict[str, Any]:
+    """The whole study: figures x timesteps x frequencies (see the module docstring)."""
+    t0 = time.perf_counter()
+    raw: dict[float, dict[float, dict[str, np.ndarray]]] = {}
+    walls: dict[str, float] = {}
+    for f in cfg.frequencies_hz:
+        raw[f] = {}
+        for dt in cfg.timesteps_s:
+            t1 = time.perf_counter()
+            raw[f][dt] = walk_figures(weights, ControllerSpec(adaptive=False, frequency_hz=f),
+                                      dt, cfg.rollouts, cfg.seconds, cfg.seed, cfg.threads,
+                                      cfg.variation)
+            walls[f"{f:g} Hz, 1/{round(1 / dt)} s"] = time.perf_counter() - t1
+            if progress:
+                print(f"convergence: {f:g} Hz at 1/{round(1 / dt)} s: "
+                      f"{walls[f'{f:g} Hz, 1/{round(1 / dt)} s']:.1f} s")
+    control_rate = weights.robot.control_rate_hz
+    figures: dict[str, dict[str, Any]] = {}
+    for name in FIGURES:
+        figures[name] = {}
+        for f in cfg.frequencies_hz:
+            j = judge({dt: raw[f][dt][name] for dt in cfg.timesteps_s})
+            for row in j["rows"]:
+                row["substeps_per_tick"] = round(1 / (control_rate * row["timestep_s"]))
+            figures[name][f"{f:g}"] = j
+    return {"config": {"timesteps_s": list(cfg.timesteps_s),
+                       "frequencies_hz": list(cfg.frequencies_hz), "rollouts": cfg.rollouts,
+                       "seconds": cfg.seconds, "seed": cfg.seed,
+                       "variation": vars(cfg.variation)},
+            "figures": figures,
+            "values": {f"{f:g}": {f"{dt:.10g}": {k: [None if not np.isfinite(x) else float(x)
+                                                     for x in v]
+                                                 for k, v in raw[f][dt].items()}
+                                  for dt in cfg.timesteps_s} for f in cfg.frequencies_hz},
+            "wall_s": time.perf_counter() - t0, "wall_by_run_s": walls}
+
+
+def converged(result: dict[str, Any], figure: str, frequency_hz: float) -> bool | None:
+    """Whether ``figure`` converged at ``frequency_hz`` in a :func:`run_study` result."""
+    return result["figures"][figure][f"{frequency_hz:g}"]["converged"]
+
+
+def _fmt(x: float | None, digits: int = 4) -> str:
+    return "-" if x is None else f"{x:.{digits}g}"
+
+
+def render_table(result: dict[str, Any]) -> str:
+    """The convergence table (markdown): figure x frequency x timestep."""
+    cfg = result["config"]
+    steps = sorted(cfg["timesteps_s"], reverse=True)
+    head = " | ".join(f"1/{round(1 / dt)} s" for dt in steps)
+    lines = [
+        "# Convergence of the walking figures in the physics timestep", "",
+        f"{cfg['rollouts']} seeded straight walks of {cfg['seconds']:g} s per timestep and "
+        f"frequency (the same seeds at every timestep), shipped weights, fixed frequency; "
+        f"reference: the finest timestep. Each cell: mean, then the discretisation error "
+        f"(paired, against the reference) +- the figure's noise floor (2 standard errors "
+        f"of its mean over the rollouts). "
+        f"Converged: the two finest agree within the noise floor. Wall time "
+        f"{result['wall_s']:.0f} s.", "",
+        f"| figure | Hz | {head} | converged |",
+        "|---|---|" + "---|" * len(steps) + "---|",
+    ]
+    for name, by_f in result["figures"].items():
+        for f, j in by_f.items():
+            cells = []
+            for row in j["rows"]:
+                if row["timestep_s"] == steps[-1]:
+                    cells.append(f"{_fmt(row['mean'])} (ref)")
+                else:
+                    cells.append(f"{_fmt(row['mean'])}, {_fmt(row['error'], 2)} +- "
+                                 f"{_fmt(row['noise_floor'], 2)}")
+            verdict = {True: "yes", False: "no", None: "-"}[j["converged"]]
+            lines.append(f"| {name} | {f} | " + " | ".join(cells) + f" | {verdict} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_study(out: Path, result: dict[str, Any]) -> None:
+    """``results.json`` and ``results.md`` into ``out``, all or none."""
+    out = Path(out)
+    with deferred_interrupts(), atomic_files(out) as tmp:
+        save_json_atomic(tmp / "results.json", result)
+        write_text_atomic(tmp / "results.md", render_table(result))
+
+
+def parse_list(text: str, what: str) -> Sequence[float]:
+    """``"1/240,1/480"`` or ``"0.3,1.1"`` -> floats (for the command line)."""
+    out = []
+    for part in text.split(","):
+        num, _, den = part.strip().partition("/")
+        try:
+            out.append(float(num) / float(den) if den else float(num))
+        except (ValueError, ZeroDivisionError):
+            raise ValueError(f"{what}: expected numbers or 1/N separated by commas, "
+                             f"got {part!r}") from None
+    return out
