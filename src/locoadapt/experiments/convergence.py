@@ -97,6 +97,11 @@ def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: flo
     return out
 
 
+def _two_se(x: np.ndarray) -> float | None:
+    """Twice the standard error of the mean of ``x`` (None below 2 values)."""
+    return float(2 * np.std(x, ddof=1) / math.sqrt(x.size)) if x.size >= 2 else None
+
+
 def judge(values: dict[float, np.ndarray]) -> dict[str, Any]:
     """Discretisation errors of one figure at one frequency: ``values`` maps timestep ->
     per-rollout values (same seeds). The reference is the finest timestep. Per timestep:
@@ -114,11 +119,9 @@ def judge(values: dict[float, np.ndarray]) -> dict[str, Any]:
         diff = v[ok] - ref[ok]
         mean = float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else None
         err = float(np.mean(diff)) if diff.size else None
-        two_se = (lambda x: float(2 * np.std(x, ddof=1) / math.sqrt(x.size))
-                  if x.size >= 2 else None)
         ref_mean = float(np.mean(ref[ok])) if ok.any() else None
         rows.append({"timestep_s": dt, "substeps_per_tick": None, "mean": mean, "error": err,
-                     "noise_floor": two_se(ref[ok]), "paired_floor": two_se(diff),
+                     "noise_floor": _two_se(ref[ok]), "paired_floor": _two_se(diff),
                      "n": int(ok.sum()),
                      "relative_error": (None if err is None or not ref_mean
                                         else err / ref_mean)})

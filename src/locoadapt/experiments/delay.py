@@ -48,7 +48,8 @@ class DelayConfig:
 
 def _hanging(robot: RobotSpec, physics_timestep_s: float | None) -> BatchSimulation:
     model = build_model(robot.mjcf_path)
-    model.geom_pos[model.geom("floor").id, 2] = -10.0        # nothing to touch
+    floor = model.geom("floor").id
+    model.geom_contype[floor] = model.geom_conaffinity[floor] = 0      # nothing to touch
     return BatchSimulation(model, 1, robot, SimulationConfig(
         release_time_s=1e9, n_threads=1, physics_timestep_s=physics_timestep_s))
 
@@ -126,9 +127,12 @@ def measure(robot: RobotSpec, cfg: DelayConfig | None = None) -> dict[str, Any]:
             "command_delay_steps": robot.command_delay_steps}
 
 
+def _median(xs: list[int | None]) -> float:
+    return float(np.median([x for x in xs if x is not None]))
+
+
 def render(result: dict[str, Any]) -> str:
     step = result["step"]
-    med = (lambda xs: float(np.median([x for x in xs if x is not None])))
     lines = ["# The system delay, measured", "",
              "MORF hangs in the air; every joint follows a sine command (0.15 rad) or a "
              "0.1 rad step through the 60 Hz loop (command latency "
@@ -142,8 +146,8 @@ def render(result: dict[str, Any]) -> str:
     lines += ["", f"Mean over the band: {result['mean_delay_ticks']:.2f} ticks: the DIL's "
               f"system delay is **{result['system_delay_ticks']} ticks**.", "",
               f"Step response (median over joints): dead time "
-              f"{med(step['dead_time_ticks']):g} ticks, 50% at {med(step['t50_ticks']):g}, "
-              f"90% at {med(step['t90_ticks']):g} ticks.", ""]
+              f"{_median(step['dead_time_ticks']):g} ticks, 50% at {_median(step['t50_ticks']):g}, "
+              f"90% at {_median(step['t90_ticks']):g} ticks.", ""]
     return "\n".join(lines)
 
 

@@ -12,12 +12,13 @@ from locoadapt.robots.spec import RobotSpec, ServoSpec
 
 MJCF_PATH = Path(__file__).with_name("morf.xml")
 
-MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean", error_gain=1.0)
+MORF_DIL = DILConfig(delay_steps=_c.system_delay_ticks, error_reduction="mean", error_gain=1.0)
 """The DIL on MORF: the paper's gains and beta = 0.02.
 
 - ``delay_steps`` = 4: the system delay Delta_S of the simulated robot (1 tick of command
-  latency + about 3 ticks of servo lag): the delay that minimises the forward-model error
-  of the learned gait at 0.30 Hz.
+  latency + about 2.6 ticks of servo lag), measured from the servos' sine responses
+  (:data:`constants.system_delay_ticks`, :mod:`locoadapt.experiments.delay`), not fitted
+  to any controller's error.
 - ``error_reduction`` = "mean": the error is the mean absolute error over the 18 joints
   (rad), so beta = 0.02 rad is a per-joint error; with the sum (beta 18 x stricter) the
   frequency could not rise at all. ``error_gain`` stays 1 (FACTS.md section 3);
