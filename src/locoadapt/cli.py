@@ -77,6 +77,16 @@ def _physics_timestep(text: str) -> float:
     return 1.0 / (MORF.control_rate_hz * round(substeps))
 
 
+def _timestep_list(text: str) -> tuple[float, ...]:
+    """Comma-separated timesteps, each as ``--physics-timestep`` takes it."""
+    return tuple(_physics_timestep(part.strip()) for part in text.split(","))
+
+
+def _frequency_list(text: str) -> tuple[float, ...]:
+    """Comma-separated positive frequencies (Hz)."""
+    return tuple(_positive_float(part.strip()) for part in text.split(","))
+
+
 def _file_path(text: str) -> Path:
     """An output file name (a trailing slash names a folder: refused here, since a Path
     drops it)."""
@@ -243,6 +253,41 @@ def build_parser() -> argparse.ArgumentParser:
                     help="climb rollouts (of 10) a setting may differ by")
     ps.add_argument("--report-only", action="store_true",
                     help="rewrite the report of OUT/results.json without simulating")
+
+    cs = sub.add_parser("convergence-study", help="every walking figure at several physics "
+                        "timesteps and frequencies, with noise floors (README: 4 min)")
+    cs.add_argument("out", type=Path, help="output folder (results.json, results.md)")
+    cs.add_argument("--timesteps", type=_timestep_list, default=(1 / 240, 1 / 480, 1 / 960,
+                                                                 1 / 1920),
+                    help="comma-separated, e.g. 1/240,1/480,1/960,1/1920 (the finest is "
+                    "the reference)")
+    cs.add_argument("--frequencies", type=_frequency_list, default=(0.30, 1.10, 1.60),
+                    help="CPG frequencies (Hz), comma-separated")
+    cs.add_argument("--rollouts", type=_positive_int, default=8)
+    cs.add_argument("--seconds", type=_positive_float, default=10.0, help="per walk")
+    cs.add_argument("--seed", type=_non_negative_int, default=0)
+    cs.add_argument("--threads", type=_non_negative_int, default=0)
+    cs.add_argument("--weights", type=str, default=None)
+
+    cf = sub.add_parser("cot-frequency", help="cost of transport against CPG frequency, "
+                        "the DIL's settled frequency marked")
+    cf.add_argument("out", type=Path, help="output folder (cot_frequency.json/.md/.png)")
+    cf.add_argument("--frequencies", type=_frequency_list, default=None,
+                    help="comma-separated (Hz; default 0.3 to 1.6 by 0.1)")
+    cf.add_argument("--rollouts", type=_positive_int, default=4)
+    cf.add_argument("--seconds", type=_positive_float, default=10.0, help="per walk")
+    cf.add_argument("--dil-trials", type=_non_negative_int, default=2,
+                    help="DIL trials for its settled frequency (0: none)")
+    cf.add_argument("--dil-seconds", type=_positive_float, default=150.0)
+    cf.add_argument("--seed", type=_non_negative_int, default=0)
+    cf.add_argument("--threads", type=_non_negative_int, default=0)
+    cf.add_argument("--weights", type=str, default=None)
+    cf.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
+
+    sd = sub.add_parser("servo-delay", help="the system delay measured from the servos' "
+                        "sine and step responses (delay.json/.md, servo_response.png)")
+    sd.add_argument("out", type=Path, help="output folder")
+    sd.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
 
     _add_sweep_parser(sub)
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
@@ -814,6 +859,62 @@ def _physics_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _convergence_study(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import convergence
+
+    out = _out_dir(args.out, "OUT")
+    if len(set(args.timesteps)) < 2:
+        raise UserError("--timesteps: expected at least two different timesteps")
+    if args.rollouts < 2:
+        raise UserError("--rollouts: expected at least 2 (a noise floor needs a spread)")
+    if not args.seconds > 1.5:
+        raise UserError("--seconds: expected more than 1.5 (metrics start at 1.3 s)")
+    weights = _weights(args.weights)
+    cfg = convergence.ConvergenceConfig(
+        timesteps_s=tuple(sorted(set(args.timesteps), reverse=True)),
+        frequencies_hz=args.frequencies, rollouts=args.rollouts, seconds=args.seconds,
+        seed=args.seed, threads=args.threads)
+    with _locked(out):
+        result = convergence.run_study(cfg, weights)
+        convergence.write_study(out, result)
+    print(convergence.render_table(result))
+    print(f"outputs in {out}")
+    return 0
+
+
+def _cot_frequency(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import cot_frequency
+
+    out = _out_dir(args.out, "OUT")
+    if args.dil_trials and not args.dil_seconds > 30.0:
+        raise UserError("--dil-seconds: expected more than 30 (the settled window)")
+    weights = _weights(args.weights)
+    kw = {} if args.frequencies is None else {"frequencies_hz": args.frequencies}
+    cfg = cot_frequency.CotFrequencyConfig(
+        rollouts=args.rollouts, seconds=args.seconds, dil_trials=args.dil_trials,
+        dil_seconds=args.dil_seconds, seed=args.seed, threads=args.threads,
+        physics_timestep_s=args.physics_timestep, **kw)
+    with _locked(out):
+        result = cot_frequency.run(cfg, weights)
+        cot_frequency.write(out, result)
+    print(cot_frequency.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
+def _servo_delay(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import delay
+    from locoadapt.robots.morf import MORF
+
+    out = _out_dir(args.out, "OUT")
+    with _locked(out):
+        result = delay.measure(MORF, delay.DelayConfig(physics_timestep_s=args.physics_timestep))
+        delay.write(out, result)
+    print(delay.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import runpy
 
@@ -861,6 +962,8 @@ def _sweep(args: argparse.Namespace) -> int:
 COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _course,
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
+            "convergence-study": _convergence_study, "cot-frequency": _cot_frequency,
+            "servo-delay": _servo_delay,
             "sweep": _sweep}
 
 
