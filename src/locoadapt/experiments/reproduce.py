@@ -40,6 +40,7 @@ from locoadapt.experiments.course import (
 )
 from locoadapt.io import save_figure, write_text_atomic
 from locoadapt.learn.weights import WeightSet, load_shipped, merge_learned, shipped_weights_dir
+from locoadapt.robots.calibration import calibration_lines
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.tasks import learning_order
 from locoadapt.tasks.course import SETTLED_STRAIGHT, STEERING, STEPS, default_course
@@ -275,6 +276,8 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     standby = robot.motor_model.standby_power_w(robot.n_joints)
     report = render_report(summary, source, trials, time.perf_counter() - t0, fig2, cfg,
                            bound, standby)
+    report += "\n".join(["", "## Calibrations (not reproductions)", "",
+                          *calibration_lines(robot.calibrations), ""])
     return write_text_atomic(out / "report.md", report)
 
 

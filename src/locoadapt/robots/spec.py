@@ -16,6 +16,7 @@ import numpy as np
 
 from locoadapt.control.dil import DILConfig
 from locoadapt.metrics import MotorModel
+from locoadapt.robots.calibration import Calibration
 
 
 def _frozen(a) -> np.ndarray:
@@ -164,6 +165,9 @@ class RobotSpec:
         servo: the joint servos' figures.
         dil: the Dual Integral Learner calibrated for this robot (system delay, error unit).
         sensors: MJCF names the simulation reads.
+        calibrations: the constants set to match a number from the paper
+            (:mod:`locoadapt.robots.calibration`): a report lists them as "calibrated
+            to ...", and the matched figures are not reproduced claims.
     """
 
     name: str
@@ -190,6 +194,7 @@ class RobotSpec:
     servo: ServoSpec
     dil: DILConfig
     sensors: SensorNames = field(default_factory=SensorNames)
+    calibrations: tuple[Calibration, ...] = ()
 
     def __post_init__(self) -> None:
         n_l, n_j = len(self.legs), len(self.joint_types)

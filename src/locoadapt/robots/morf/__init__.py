@@ -7,6 +7,7 @@ from :mod:`locoadapt.robots.morf.constants`, which also generates ``morf.xml``.
 from pathlib import Path
 
 from locoadapt.control.dil import DILConfig
+from locoadapt.robots.calibration import Calibration
 from locoadapt.robots.morf import constants as _c
 from locoadapt.robots.spec import RobotSpec, ServoSpec
 
@@ -25,6 +26,27 @@ MORF_DIL = DILConfig(delay_steps=_c.system_delay_ticks, error_reduction="mean", 
   ``python -m locoadapt.experiments.calibrate_dil`` measures the error against frequency
   and the settled frequency for other gains.
 """
+
+CALIBRATIONS: tuple[Calibration, ...] = (
+    Calibration(
+        name="MORF_DIL.error_reduction, MORF_DIL.error_gain", value='"mean", 1.0',
+        calibrated_to="the DIL's settled frequency walking straight, 1.13 Hz (paper, "
+        "section 3.3), with the paper's beta = 0.02 and gains",
+        how="the unit of the tracking error against beta is not in the paper; the mean "
+        "absolute error over the 18 joints settles near it, the sum (18 x stricter) never "
+        "lets the frequency rise; `python -m locoadapt.experiments.calibrate_dil` measures "
+        "the settled frequency for other gains",
+        matched_figure="dil_settled_frequency"),
+    Calibration(
+        name="constants.tibia_length_m", value=f"{_c.tibia_length_m} m",
+        calibrated_to="MORF's leg length, 0.25 m (paper, section 2)",
+        how="the public model's 0.115 m tibia lengthened so that TC axis to foot tip, "
+        "stretched, is 0.25 m"),
+)
+"""Every MORF constant set to match a number from the paper
+(:mod:`locoadapt.robots.calibration`). Not calibrations: the system delay (measured from
+the servos' response, :data:`constants.system_delay_ticks`), the servo figures (the
+datasheet), the mass (the robot's)."""
 
 MORF = RobotSpec(
     name="morf",
@@ -59,7 +81,8 @@ MORF = RobotSpec(
         standby_current_a=_c.standby_current_a,
     ),
     dil=MORF_DIL,
+    calibrations=CALIBRATIONS,
 )
 """MORF as one object: pass it to tasks, the simulation and the controller factory."""
 
-__all__ = ["MJCF_PATH", "MORF", "MORF_DIL"]
+__all__ = ["CALIBRATIONS", "MJCF_PATH", "MORF", "MORF_DIL"]
