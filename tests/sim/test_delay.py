@@ -16,6 +16,8 @@ def test_measured_delay_is_the_dils_delay():
     for s in r["sines"]:   # the hanging legs track the sine (a slight resonance: 1.14 at 1.6 Hz)
         gain = np.asarray(s["gain"])
         assert np.all((gain > 0.9) & (gain < 1.25))
+    # the servo model behind the emulated bus lags alike (3.2-3.9 ticks measured)
+    assert abs(r["servo_model"]["mean_delay_ticks"] - r["mean_delay_ticks"]) < 0.5
     step = r["step"]
     pos = np.asarray(step["positions_rad"])
     assert np.all(np.asarray(step["dead_time_ticks"]) >= MORF.command_delay_steps + 1)

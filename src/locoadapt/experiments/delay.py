@@ -14,8 +14,9 @@ controller would command it:
 The system delay Delta_S of the DIL (eq. 3: f(n - Delta_S) against s(n)) is the mean of
 the sine delays over the gait band, rounded to whole ticks:
 :data:`locoadapt.robots.morf.constants.system_delay_ticks` holds the value this measures
-(``tests/sim/test_delay.py`` re-measures it). Run ``locoadapt servo-delay OUT`` for the
-numbers and the response figure.
+(``tests/sim/test_delay.py`` re-measures it). The same sines through the servo model
+behind the emulated bus (:func:`servo_model_sine_delay_ticks`) are reported beside it.
+Run ``locoadapt servo-delay OUT`` for the numbers and the response figure.
 """
 
 from __future__ import annotations
@@ -54,35 +55,53 @@ def _hanging(robot: RobotSpec, physics_timestep_s: float | None) -> BatchSimulat
         release_time_s=1e9, n_threads=1, physics_timestep_s=physics_timestep_s))
 
 
-def sine_delay_ticks(robot: RobotSpec, frequency_hz: float, amplitude_rad: float,
-                     periods: int = 3, physics_timestep_s: float | None = None
-                     ) -> dict[str, Any]:
-    """Delay (ticks) of every joint's response to a sine command at ``frequency_hz``: the
-    phase lag of the position's fundamental behind the command's over ``periods`` whole
-    periods after one period of settling; also the gain (amplitude ratio)."""
-    sim = _hanging(robot, physics_timestep_s)
-    rate = robot.control_rate_hz
+def _sine_delay(step, pose: np.ndarray, rate: float, frequency_hz: float,
+                amplitude_rad: float, periods: int) -> dict[str, Any]:
+    """Phase lag (as ticks) and gain of each joint's response; ``step(cmd)`` sends one
+    tick's command (J,) and returns the joint positions (J,) at the end of the tick."""
     n_period = round(rate / frequency_hz)
     settle = n_period
     n = settle + periods * n_period
     t = np.arange(1, n + 1) / rate
-    pose = robot.standing_pose_rad
-    cmds, pos = np.empty((n, robot.n_joints)), np.empty((n, robot.n_joints))
+    cmds, pos = np.empty((n, len(pose))), np.empty((n, len(pose)))
     for k in range(n):
-        cmd = pose + amplitude_rad * np.sin(2 * np.pi * frequency_hz * t[k])
-        cmds[k] = cmd
-        pos[k] = sim.step(cmd[None]).joint_pos[0]
+        cmds[k] = pose + amplitude_rad * np.sin(2 * np.pi * frequency_hz * t[k])
+        pos[k] = step(cmds[k])
     window = slice(settle, n)
-    # the command of tick k is computed at t[k] - 1/rate and its effect read at t[k]:
-    # compare the position read at sample k with the command sent at sample k
+    # the position read at sample k against the command sent at sample k
     basis = np.exp(-2j * np.pi * frequency_hz * t[window])
     c_hat = (cmds[window] - pose).T @ basis
     p_hat = (pos[window] - pos[window].mean(axis=0)).T @ basis
-    lag = np.angle(c_hat / p_hat)                      # > 0: position behind the command
-    lag = np.mod(lag, 2 * np.pi)
+    lag = np.mod(np.angle(c_hat / p_hat), 2 * np.pi)   # > 0: position behind the command
     return {"frequency_hz": frequency_hz,
             "delay_ticks": (lag / (2 * np.pi * frequency_hz) * rate).tolist(),
             "gain": (np.abs(p_hat) / np.abs(c_hat)).tolist()}
+
+
+def sine_delay_ticks(robot: RobotSpec, frequency_hz: float, amplitude_rad: float,
+                     periods: int = 3, physics_timestep_s: float | None = None
+                     ) -> dict[str, Any]:
+    """Delay (ticks) of every joint's response to a sine command at ``frequency_hz`` in
+    the MuJoCo simulation: the phase lag of the position's fundamental behind the
+    command's over ``periods`` whole periods after one period of settling; also the gain
+    (amplitude ratio)."""
+    sim = _hanging(robot, physics_timestep_s)
+    return _sine_delay(lambda cmd: sim.step(cmd[None]).joint_pos[0], robot.standing_pose_rad,
+                       robot.control_rate_hz, frequency_hz, amplitude_rad, periods)
+
+
+def servo_model_sine_delay_ticks(frequency_hz: float, amplitude_rad: float,
+                                 periods: int = 3) -> dict[str, Any]:
+    """The same sine response of the servo model behind the emulated bus's ``servo`` mode
+    and the ``servo-model`` backend (:class:`locoadapt.hardware.servo_model.ServoModelPlant`,
+    the Dynamixel plant's tick semantics: goals written, servos read, one tick later),
+    without the pty: the bus adds wall-clock timing, not dynamics."""
+    from locoadapt.hardware.servo_model import ServoModelPlant
+
+    plant = ServoModelPlant()
+    pose = np.asarray(plant.reset().joint_pos[0], dtype=float)       # the standing pose
+    return _sine_delay(lambda cmd: plant.step(cmd[None]).joint_pos[0], pose,
+                       plant.config.control_rate_hz, frequency_hz, amplitude_rad, periods)
 
 
 def step_response(robot: RobotSpec, step_rad: float, seconds: float = 1.0,
@@ -120,10 +139,14 @@ def measure(robot: RobotSpec, cfg: DelayConfig | None = None) -> dict[str, Any]:
     per_f = [float(np.mean(s["delay_ticks"])) for s in sines]
     step = step_response(robot, cfg.step_rad, physics_timestep_s=cfg.physics_timestep_s)
     mean_delay = float(np.mean(per_f))
+    servo_model = [servo_model_sine_delay_ticks(f, cfg.amplitude_rad, cfg.periods)
+                   for f in cfg.frequencies_hz]
     return {"sines": sines, "mean_delay_ticks_by_frequency": dict(zip(
                 [f"{f:g}" for f in cfg.frequencies_hz], per_f, strict=True)),
             "mean_delay_ticks": mean_delay, "system_delay_ticks": int(round(mean_delay)),
             "step": step, "control_rate_hz": robot.control_rate_hz,
+            "servo_model": {"sines": servo_model, "mean_delay_ticks": float(np.mean(
+                [np.mean(x["delay_ticks"]) for x in servo_model]))},
             "command_delay_steps": robot.command_delay_steps}
 
 
@@ -143,6 +166,11 @@ def render(result: dict[str, Any]) -> str:
         d = s["delay_ticks"]
         lines.append(f"| {s['frequency_hz']:g} | {np.mean(d):.2f} | {np.min(d):.2f} | "
                      f"{np.max(d):.2f} |")
+    sm = result["servo_model"]
+    lines += ["", "The servo model behind the emulated bus (`servo` mode, `run --backend "
+              "servo-model`; no gravity, no MuJoCo), same sines: " + ", ".join(
+                  f"{s['frequency_hz']:g} Hz {np.mean(s['delay_ticks']):.2f}"
+                  for s in sm["sines"]) + f" ticks, mean {sm['mean_delay_ticks']:.2f}."]
     lines += ["", f"Mean over the band: {result['mean_delay_ticks']:.2f} ticks: the DIL's "
               f"system delay is **{result['system_delay_ticks']} ticks**.", "",
               f"Step response (median over joints): dead time "
