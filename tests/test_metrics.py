@@ -194,16 +194,18 @@ def test_power_terms_add_up_to_the_electrical_power():
         M.power_terms(tau, omega, MOTOR, current_a=tau)
 
 
-def test_settled_slippage_leaves_out_touchdown_and_lift_off():
-    """A foot that moves only at the first and last sample of each contact slips 0 by the
-    settled figure, 2/5 by the paper's literal one; sliding in mid-stance counts."""
-    contact = np.array([[0, 1, 1, 1, 1, 1, 0, 0]], bool)[..., None]
-    speed = np.array([[0.3, 0.2, 0.0, 0.0, 0.0, 0.1, 0.3, 0.3]])[..., None]
-    assert M.slippage(speed, contact)[0] == pytest.approx(2 / 5)
-    assert M.slippage_settled(speed, contact)[0] == 0.0
-    speed[0, 3, 0] = 0.05                      # slides in mid-stance (3 stance samples)
-    assert M.slippage_settled(speed, contact)[0] == pytest.approx(1 / 3)
-    np.testing.assert_array_equal(M.settled_contact(contact)[0, :, 0],
+def test_slip_distance_leaves_out_touchdown_and_lift_off():
+    """A foot that moves only at the first and last sample of each contact slides 0 m by
+    the stance figure, and slips in 2 of 5 samples by the paper's literal one; sliding in
+    mid-stance counts, per contact."""
+    contact = np.array([[0, 1, 1, 1, 1, 1, 0, 0, 1, 1, 1, 0]], bool)[..., None]
+    speed = np.array([[0.3, 0.2, 0.0, 0.0, 0.0, 0.1, 0.3, 0.3, 0.2, 0.0, 0.2, 0.3]])[..., None]
+    assert M.slippage(speed[:, :8], contact[:, :8])[0] == pytest.approx(2 / 5)
+    assert M.slip_distance(speed, contact, 10.0)[0] == 0.0
+    speed[0, 3, 0] = 0.05                      # slides 0.05 m/s for 0.1 s in mid-stance
+    speed[0, 9, 0] = 0.03
+    assert M.slip_distance(speed, contact, 10.0)[0] == pytest.approx((0.005 + 0.003) / 2)
+    np.testing.assert_array_equal(M.settled_contact(contact)[0, :8, 0],
                                   [0, 0, 1, 1, 1, 0, 0, 0])
 
 
@@ -244,7 +246,7 @@ def test_locomotion_metrics_of_a_window():
     assert m["cost_of_transport_electrical"][0] > m["cost_of_transport"][0]
     assert m["cost_of_transport_electrical_no_standby"][0] == pytest.approx(
         (w["electrical_power_w"][0].mean() - 18 * 12.0 * 0.04) / (4.2 * 9.82))
-    assert m["slippage_settled"][0] == 0.0
+    assert m["slip_distance_m"][0] == 0.0
     assert np.isnan(m["cost_of_transport"][1])
 
 

@@ -34,4 +34,4 @@ def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
                  "--physics-timestep", "1/240", "--out", str(out)]) == 0
     rep = json.loads((out / "evaluation.json").read_text())
     assert rep["physics_timestep_s"] == pytest.approx(1 / 240)
-    assert rep["with"]["slippage_settled"]["mean"] is not None
+    assert rep["with"]["slip_distance_m"]["mean"] is not None

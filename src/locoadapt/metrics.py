@@ -267,32 +267,39 @@ def settled_contact(contact: np.ndarray) -> np.ndarray:
     return out
 
 
-def slippage_settled(
-    foot_speed_horizontal: np.ndarray, contact: np.ndarray,
-    threshold_mps: float = SLIP_SPEED_MPS,
+def slip_distance(
+    foot_speed_horizontal: np.ndarray, contact: np.ndarray, control_rate_hz: float,
 ) -> np.ndarray:
-    """Slippage of the settled stance (dimensionless, 0..1), shape (n,): for each leg the
-    fraction of its stance samples (:func:`settled_contact`: not the first or last sample
-    of a contact) in which the tip moves faster than ``threshold_mps`` along the ground
-    (horizontal speed); worst leg. A leg without stance samples counts 0.
+    """Slip distance per stance (m), shape (n,): for each leg, the distance its tip slides
+    along the ground while it carries the body (its stance samples,
+    :func:`settled_contact`: neither the first nor the last sample of a contact), summed
+    and divided by the leg's number of contacts; worst leg. A leg without contacts
+    counts 0.
 
-    The paper's literal figure (:func:`slippage`, kept as the reward term and reported
-    beside this one) counts every contact sample with the full 3-D tip speed, so the
-    samples in which a foot arrives (still moving down and forward while the contact
-    builds up) or leaves dominate it, and their number and speed depend on how finely the
-    physics resolves the contact: measured in the issue's probe, 82-94% of its slipping
-    samples were such transition samples, and it grew from 0.132 to 0.213 between 1/480 s
-    and 1/1920 s. This one counts a foot that slides while it carries the body.
+    The converging slippage figure, reported beside the paper's literal one
+    (:func:`slippage`, also the reward term). The literal figure counts contact samples
+    faster than 0.025 m/s: a threshold on a sampled speed, dominated by the samples in which
+    a foot arrives or leaves (in the issue's probe 82-94% of its slipping samples), whose
+    number depends on how finely the physics resolves the contact. This one integrates the
+    sliding speed (no threshold) over the stance alone. Measured (8 seeded 10 s walks per
+    cell, ``locoadapt convergence-study``): its noise floor is 3-14% of its value against
+    12-25% for the literal figure, and it moves by 0% / 13% / 7% between 1/960 and 1/1920 s
+    at 1.1 / 0.30 / 1.6 Hz.
+
+    Args:
+        foot_speed_horizontal: leg tip speed along the ground, (n, T, L), m/s.
+        contact: tip-ground contact, (n, T, L) bool.
+        control_rate_hz: sample rate (Hz).
     """
     v = _arr(foot_speed_horizontal, "foot_speed_horizontal", 3)
     c = np.asarray(contact)
     _same_shape(v, "foot_speed_horizontal", contact=c)
     stance = settled_contact(c)
-    thr = _positive(threshold_mps, "threshold_mps")
-    n_stance = np.sum(stance, axis=1)
-    n_slip = np.sum(stance & (v > thr), axis=1)
-    frac = np.divide(n_slip, n_stance, out=np.zeros(n_stance.shape), where=n_stance > 0)
-    return np.max(frac, axis=1)
+    dt = 1.0 / _positive(control_rate_hz, "control_rate_hz")
+    slid = np.sum(np.where(stance, v, 0.0), axis=1) * dt          # (n, L)
+    contacts = np.sum(c[:, 1:] & ~c[:, :-1], axis=1) + c[:, 0]
+    per = np.divide(slid, contacts, out=np.zeros(slid.shape), where=contacts > 0)
+    return np.max(per, axis=1)
 
 
 def heading_error(yaw: np.ndarray, target_yaw: np.ndarray | float) -> np.ndarray:
@@ -630,7 +637,7 @@ def locomotion_metrics(w: Mapping[str, np.ndarray], mass_kg: float,
     (:func:`electrical_power`), ``tracking_error_delayed`` (against the delayed forward
     model) and ``tracking_error`` (raw), ``heading_error`` (rad), ``roll`` and ``tilt``
     (mean |angle|, rad), ``slippage`` (the paper's literal figure, :func:`slippage`) and
-    ``slippage_settled`` (the converging one, :func:`slippage_settled`; NaN without
+    ``slip_distance_m`` (the converging one, :func:`slip_distance`; NaN without
     ``foot_speed_horizontal``). ``mean_motor_power_w`` and
     ``cost_of_transport_electrical_no_standby`` are the electrical figures without the
     servos' standby current (``motor_power_w``).
@@ -655,8 +662,8 @@ def locomotion_metrics(w: Mapping[str, np.ndarray], mass_kg: float,
         "roll": mean_abs(w["roll"]),
         "tilt": mean_abs(w["pitch"]),
         "slippage": slippage(w["foot_speed"], w["foot_contact"]),
-        "slippage_settled": (np.full(p.shape[0], np.nan) if horizontal is None else
-                             slippage_settled(horizontal, w["foot_contact"])),
+        "slip_distance_m": (np.full(p.shape[0], np.nan) if horizontal is None else
+                            slip_distance(horizontal, w["foot_contact"], control_rate_hz)),
     }
 
 

@@ -46,7 +46,7 @@ def test_a_trend_larger_than_the_noise_is_not_converged():
 def test_outputs(short_study, tmp_path):
     write_study(tmp_path, short_study)
     data = json.loads((tmp_path / "results.json").read_text())
-    assert set(data["figures"]) >= {"slippage", "slippage_settled",
+    assert set(data["figures"]) >= {"slippage", "slip_distance_m",
                                     "cost_of_transport_electrical_no_standby"}
     table = (tmp_path / "results.md").read_text()
     assert "| speed_mps | 1.1 |" in table

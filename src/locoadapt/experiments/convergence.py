@@ -4,7 +4,7 @@ Straight walks of the shipped weights at fixed CPG frequencies, each at every ti
 ``timesteps_s`` with the same seeds (the same trial-to-trial variation draws and initial
 perturbations: common random numbers), give every walking figure per rollout: distance
 and speed, both tracking errors, roll, tilt, both slippage figures (the paper's literal
-one and the settled-stance one, :func:`locoadapt.metrics.slippage_settled`), the
+one and the slip distance per stance, :func:`locoadapt.metrics.slip_distance`), the
 mechanical and electrical CoT (with and without standby). The reference is the finest
 timestep. For each figure, frequency and timestep the study reports the mean, the
 discretisation error (mean of the paired differences to the reference), the figure's
@@ -41,7 +41,7 @@ from locoadapt.tasks import get_task, registered_modules
 
 FIGURES: tuple[str, ...] = (
     "distance", "speed_mps", "tracking_error_delayed", "tracking_error", "roll", "tilt",
-    "slippage", "slippage_settled", "cost_of_transport", "cost_of_transport_electrical",
+    "slippage", "slip_distance_m", "cost_of_transport", "cost_of_transport_electrical",
     "cost_of_transport_electrical_no_standby",
 )
 """The figures the study judges (metric names of :func:`locoadapt.metrics.locomotion_metrics`
