@@ -451,6 +451,8 @@ def _power_and_tracking(summary: dict, labels: list[str], standby_w: float) -> l
            "| | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for key, name in (("cost_of_transport", "CoT, mechanical (paper's P = sum |tau omega|)"),
                       ("cost_of_transport_electrical", "CoT, electrical (DC-motor model)"),
+                      ("cost_of_transport_electrical_no_standby",
+                       "CoT, electrical without standby"),
                       ("mean_power_w", "mean mechanical power (W)"),
                       ("mean_electrical_power_w", "mean electrical power (W)"),
                       ("speed_mps", "speed along the path (m/s)"),
@@ -478,7 +480,7 @@ def _power_and_tracking(summary: dict, labels: list[str], standby_w: float) -> l
 
 PHASE_METRICS = ("speed_mps", "mean_frequency_hz", "cost_of_transport",
                  "cost_of_transport_electrical", "tracking_error_delayed", "tracking_error",
-                 "heading_error", "roll", "tilt", "slippage")
+                 "heading_error", "roll", "tilt", "slippage", "slip_distance_m")
 
 
 def _phase_tables(summary: dict, labels: list[str]) -> list[str]:

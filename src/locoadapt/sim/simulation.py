@@ -369,6 +369,11 @@ class BatchSimulation:
         ke = damping * servo.winding_resistance_ohm / kt
         return torque / kt, ke * jvel
 
+    def foot_touch_n(self) -> np.ndarray:
+        """(n, L) the feet's touch sensor readings now (N, the normal force), of which
+        :attr:`Observation.foot_contact` is the thresholded copy."""
+        return self.sensordata[:, self._s_touch].copy()
+
     def get_data(self, sim: int = 0) -> mujoco.MjData:
         """A full MjData of simulation ``sim`` (for rendering)."""
         return self.batch.get_data(sim)
