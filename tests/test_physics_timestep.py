@@ -35,3 +35,21 @@ def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
     rep = json.loads((out / "evaluation.json").read_text())
     assert rep["physics_timestep_s"] == pytest.approx(1 / 240)
     assert rep["with"]["slip_distance_m"]["mean"] is not None
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["convergence-study", "{out}", "--timesteps", "1/480"], "at least two different"),
+    (["convergence-study", "{out}", "--rollouts", "1"], "at least 2"),
+    (["convergence-study", "{out}", "--timesteps", "1/480,1/1000"], "divides the 60 Hz"),
+    (["cot-frequency", "{out}", "--dil-seconds", "10"], "more than 30"),
+    (["cot-frequency", "{out}", "--frequencies", "0.3,-1"], "positive number"),
+    (["servo-delay", "{file}"], "{file}"),
+])
+def test_bad_study_invocations(argv, needle, tmp_path):
+    (tmp_path / "f").write_text("a file")
+    subst = {"out": str(tmp_path / "o"), "file": str(tmp_path / "f")}
+    proc = subprocess.run(LOCOADAPT + [a.format(**subst) for a in argv],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert needle.format(**subst) in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr and not (tmp_path / "o").exists()
