@@ -268,6 +268,10 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--seed", type=_non_negative_int, default=0)
     cs.add_argument("--threads", type=_non_negative_int, default=0)
     cs.add_argument("--weights", type=str, default=None)
+    cs.add_argument("--dil-trials", type=_non_negative_int, default=3,
+                    help="DIL trials per timestep for its settled frequency and rise time "
+                    "(0: none)")
+    cs.add_argument("--dil-seconds", type=_positive_float, default=130.0)
 
     cf = sub.add_parser("cot-frequency", help="cost of transport against CPG frequency, "
                         "the DIL's settled frequency marked")
@@ -869,11 +873,15 @@ def _convergence_study(args: argparse.Namespace) -> int:
         raise UserError("--rollouts: expected at least 2 (a noise floor needs a spread)")
     if not args.seconds > 1.5:
         raise UserError("--seconds: expected more than 1.5 (metrics start at 1.3 s)")
+    if args.dil_trials and not args.dil_seconds > 60.0:
+        raise UserError("--dil-seconds: expected more than 60 (the DIL rises for about "
+                        "100 s; its settled frequency is the mean of the last 30 s)")
     weights = _weights(args.weights)
     cfg = convergence.ConvergenceConfig(
         timesteps_s=tuple(sorted(set(args.timesteps), reverse=True)),
         frequencies_hz=args.frequencies, rollouts=args.rollouts, seconds=args.seconds,
-        seed=args.seed, threads=args.threads)
+        seed=args.seed, threads=args.threads, dil_trials=args.dil_trials,
+        dil_seconds=args.dil_seconds)
     with _locked(out):
         result = convergence.run_study(cfg, weights)
         convergence.write_study(out, result)

@@ -13,10 +13,14 @@ how well the rollouts know the figure) and the paired floor (twice the standard 
 the paired differences: whether the error itself is resolved). A figure is **converged**
 at a frequency when its two finest values agree within its noise floor.
 
-Not covered here (a DIL walk needs about 100 s to settle, beyond this study's budget on
-two cores): the DIL's settled frequency and rise time, heading error (straight walks
-have no target to steer to) and getting stuck (no steps). Run ``locoadapt course
---physics-timestep DT`` for those.
+With ``dil_trials`` > 0 the DIL's figures join them: ``dil_trials`` DIL trials of
+``dil_seconds`` from 0.30 Hz on the course's 45 m first straight at every timestep (same
+seeds), their settled frequency (mean CPG frequency over the last 30 s) and rise time
+(first time the frequency has risen by 90% of the way to the settled one), judged the same
+way (row "DIL").
+
+Not covered here: heading error (straight walks have no target to steer to) and getting
+stuck (no steps). Run ``locoadapt course --physics-timestep DT`` for those.
 """
 
 from __future__ import annotations
@@ -63,6 +67,8 @@ class ConvergenceConfig:
     seed: int = 0
     threads: int = 0
     variation: Variation = DEFAULT_VARIATION
+    dil_trials: int = 0
+    dil_seconds: float = 130.0
 
     def __post_init__(self) -> None:
         if len(self.timesteps_s) < 2:
@@ -95,6 +101,36 @@ def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: flo
     w = res.episode.recording.window(task.metrics_start_tick)
     out["mean_frequency_hz"] = np.mean(w["frequency_hz"], axis=1)
     return out
+
+
+DIL_FIGURES: tuple[str, ...] = ("dil_settled_frequency_hz", "dil_rise_time_s")
+DIL_SETTLED_WINDOW_S = 30.0
+
+
+def dil_figures(weights: WeightSet, timestep_s: float | None, trials: int, seconds: float,
+                seed: int, threads: int = 0) -> dict[str, np.ndarray]:
+    """The DIL's settled frequency (Hz; mean over the last 30 s) and rise time (s; first
+    time it rose 90% of the way from its start to the settled frequency, from the release),
+    (trials,) each, from DIL trials of ``seconds`` on the course's first straight."""
+    from locoadapt.experiments.course import DIL, CourseConfig, run_course
+    from locoadapt.tasks.course import default_course
+
+    run = run_course(CourseConfig(controller=DIL, trials=trials, seed=seed, threads=threads,
+                                  physics_timestep_s=timestep_s),
+                     weights, default_course(max_time_s=seconds), progress=False)
+    rec = run.result.recording
+    t, f = rec["time_s"], rec["frequency_hz"]
+    settled = np.array([f[i][t[i] >= t[i, -1] - DIL_SETTLED_WINDOW_S].mean()
+                        for i in range(len(f))])
+    start = f[:, 0]
+    rise = np.full(len(f), np.nan)
+    for i in range(len(f)):
+        hit = np.flatnonzero(f[i] >= start[i] + 0.9 * (settled[i] - start[i]))
+        if hit.size:
+            rise[i] = t[i, hit[0]] - weights.robot.release_time_s
+    unstable = run.result.unstable
+    settled[unstable], rise[unstable] = np.nan, np.nan
+    return {"dil_settled_frequency_hz": settled, "dil_rise_time_s": rise}
 
 
 def _two_se(x: np.ndarray) -> float | None:
@@ -148,6 +184,16 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
             if progress:
                 print(f"convergence: {f:g} Hz at 1/{round(1 / dt)} s: "
                       f"{walls[f'{f:g} Hz, 1/{round(1 / dt)} s']:.1f} s")
+    dil: dict[float, dict[str, np.ndarray]] = {}
+    if cfg.dil_trials > 0:
+        for dt in cfg.timesteps_s:
+            t1 = time.perf_counter()
+            dil[dt] = dil_figures(weights, dt, cfg.dil_trials, cfg.dil_seconds, cfg.seed,
+                                  cfg.threads)
+            walls[f"DIL, 1/{round(1 / dt)} s"] = time.perf_counter() - t1
+            if progress:
+                print(f"convergence: DIL at 1/{round(1 / dt)} s: "
+                      f"{walls[f'DIL, 1/{round(1 / dt)} s']:.1f} s")
     control_rate = weights.robot.control_rate_hz
     figures: dict[str, dict[str, Any]] = {}
     for name in FIGURES:
@@ -157,15 +203,24 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
             for row in j["rows"]:
                 row["substeps_per_tick"] = round(1 / (control_rate * row["timestep_s"]))
             figures[name][f"{f:g}"] = j
+    for name in DIL_FIGURES if dil else ():
+        j = judge({dt: dil[dt][name] for dt in cfg.timesteps_s})
+        for row in j["rows"]:
+            row["substeps_per_tick"] = round(1 / (control_rate * row["timestep_s"]))
+        figures[name] = {"DIL": j}
     return {"config": {"timesteps_s": list(cfg.timesteps_s),
                        "frequencies_hz": list(cfg.frequencies_hz), "rollouts": cfg.rollouts,
                        "seconds": cfg.seconds, "seed": cfg.seed,
+                       "dil_trials": cfg.dil_trials, "dil_seconds": cfg.dil_seconds,
                        "variation": vars(cfg.variation)},
             "figures": figures,
             "values": {f"{f:g}": {f"{dt:.10g}": {k: [None if not np.isfinite(x) else float(x)
                                                      for x in v]
                                                  for k, v in raw[f][dt].items()}
-                                  for dt in cfg.timesteps_s} for f in cfg.frequencies_hz},
+                                  for dt in cfg.timesteps_s} for f in cfg.frequencies_hz}
+            | ({"DIL": {f"{dt:.10g}": {k: [None if not np.isfinite(x) else float(x)
+                                              for x in v] for k, v in dil[dt].items()}
+                        for dt in cfg.timesteps_s}} if dil else {}),
             "wall_s": time.perf_counter() - t0, "wall_by_run_s": walls}
 
 
@@ -190,7 +245,9 @@ def render_table(result: dict[str, Any]) -> str:
         f"reference: the finest timestep. Each cell: mean, then the discretisation error "
         f"(paired, against the reference) +- the figure's noise floor (2 standard errors "
         f"of its mean over the rollouts). "
-        f"Converged: the two finest agree within the noise floor. Wall time "
+        f"Converged: the two finest agree within the noise floor. DIL rows: "
+        f"{cfg['dil_trials']} DIL trials of {cfg['dil_seconds']:g} s on the course's "
+        f"straight per timestep (settled: mean frequency over the last 30 s). Wall time "
         f"{result['wall_s']:.0f} s.", "",
         f"| figure | Hz | {head} | converged |",
         "|---|---|" + "---|" * len(steps) + "---|",
