@@ -278,6 +278,12 @@ def reproduce(cfg: ReproduceConfig) -> Path:
                            bound, standby)
     report += "\n".join(["", "## Calibrations (not reproductions)", "",
                           *calibration_lines(robot.calibrations), ""])
+    from locoadapt.experiments import delay
+
+    measured = delay.measure(robot)           # the system delay, from the servos' response
+    delay.write(out / "delay", measured)
+    report += "\n".join(["", delay.render(measured).replace("# ", "## ", 1),
+                          "![servo response](delay/servo_response.png)", ""])
     return write_text_atomic(out / "report.md", report)
 
 
