@@ -6,11 +6,14 @@ relevant, a trailing leg ``L`` or joint ``J`` axis) and returns one value per si
 Manoonpong 2021, section 3, eqs. 7-9): distance d, instability gamma, body height error xi,
 slippage (varsigma) and heading error delta; the comparison measures (section 4, Figure 4) are
 cost of transport, raw tracking error, mean |roll| and |tilt|, and getting stuck on steps.
+Beside the paper's literal slippage the comparison reports the slip distance per stance
+(:func:`slip_distance`), which converges in the physics timestep.
 
-Per-tick quantities (:func:`mechanical_power`, :func:`electrical_power`,
-:func:`joint_tracking_error`) reduce the last (joint) axis; every episode records them as
-channels (:func:`tick_channels`) and :func:`locomotion_metrics` computes the comparison
-measures of a recorded window from them. Metric names are also the reward-term names.
+Per-tick quantities (:func:`mechanical_power`, :func:`electrical_power` and its split
+:func:`power_terms`, :func:`joint_tracking_error`) reduce the last (joint) axis; every
+episode records them as channels (:func:`tick_channels`) and :func:`locomotion_metrics`
+computes the comparison measures of a recorded window from them. Metric names are also the
+reward-term names.
 
 Non-finite inputs propagate (NaN in, NaN out). A rollout that went numerically unstable gets
 the :data:`WORST` reward terms.
