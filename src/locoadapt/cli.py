@@ -57,6 +57,36 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _physics_timestep(text: str) -> float:
+    """A MuJoCo timestep: ``1/1920`` or ``0.000520833``, a whole number of substeps per
+    control tick of the robot (MORF: 60 Hz)."""
+    from locoadapt.robots.morf import MORF
+
+    expected = (f"expected a timestep in s that divides the {MORF.control_rate_hz:g} Hz "
+                f"control tick, as 1/N (1/240, 1/480, 1/960, 1/1920)")
+    try:
+        num, _, den = text.partition("/")
+        v = float(num) / float(den) if den else float(num)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"{expected}, got {text}")
+    substeps = 1.0 / (MORF.control_rate_hz * v)
+    if round(substeps) < 1 or abs(substeps - round(substeps)) > 1e-6 or substeps > 10000:
+        raise argparse.ArgumentTypeError(f"{expected} (at most 10000 substeps), got {text}")
+    return 1.0 / (MORF.control_rate_hz * round(substeps))
+
+
+def _timestep_list(text: str) -> tuple[float, ...]:
+    """Comma-separated timesteps, each as ``--physics-timestep`` takes it."""
+    return tuple(_physics_timestep(part.strip()) for part in text.split(","))
+
+
+def _frequency_list(text: str) -> tuple[float, ...]:
+    """Comma-separated positive frequencies (Hz)."""
+    return tuple(_positive_float(part.strip()) for part in text.split(","))
+
+
 def _file_path(text: str) -> Path:
     """An output file name (a trailing slash names a folder: refused here, since a Path
     drops it)."""
@@ -118,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
     ev.add_argument("--out", type=Path, default=None)
+    ev.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
     co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
@@ -139,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--out", type=Path, default=Path("runs/course"))
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
+    co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
 
     rp = sub.add_parser("reproduce", help="the whole paper in one command (report.md)")
     rp.add_argument("--quick", action="store_true", help="small version for CI (< 3 min)")
@@ -148,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the trials")
     rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
     rp.add_argument("--threads", type=_non_negative_int, default=0)
+    rp.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
+                    help="MuJoCo timestep of the course trials, e.g. 1/1920 (default: the "
+                    "robot's, 1/480; not with --learn)")
 
     rl = sub.add_parser("replay", help="an offline HTML page replaying course, reproduce or "
                         "run outputs: 3D robot and scene, plots on one time cursor")
@@ -226,6 +263,45 @@ def build_parser() -> argparse.ArgumentParser:
                     help="climb rollouts (of 10) a setting may differ by")
     ps.add_argument("--report-only", action="store_true",
                     help="rewrite the report of OUT/results.json without simulating")
+
+    cs = sub.add_parser("convergence-study", help="every walking figure at several physics "
+                        "timesteps and frequencies, with noise floors (README: 4 min)")
+    cs.add_argument("out", type=Path, help="output folder (results.json, results.md)")
+    cs.add_argument("--timesteps", type=_timestep_list, default=(1 / 240, 1 / 480, 1 / 960,
+                                                                 1 / 1920),
+                    help="comma-separated, e.g. 1/240,1/480,1/960,1/1920 (the finest is "
+                    "the reference)")
+    cs.add_argument("--frequencies", type=_frequency_list, default=(0.30, 1.10, 1.60),
+                    help="CPG frequencies (Hz), comma-separated")
+    cs.add_argument("--rollouts", type=_positive_int, default=8)
+    cs.add_argument("--seconds", type=_positive_float, default=10.0, help="per walk")
+    cs.add_argument("--seed", type=_non_negative_int, default=0)
+    cs.add_argument("--threads", type=_non_negative_int, default=0)
+    cs.add_argument("--weights", type=str, default=None)
+    cs.add_argument("--dil-trials", type=_non_negative_int, default=3,
+                    help="DIL trials per timestep for its settled frequency and rise time "
+                    "(0: none)")
+    cs.add_argument("--dil-seconds", type=_positive_float, default=130.0)
+
+    cf = sub.add_parser("cot-frequency", help="cost of transport against CPG frequency, "
+                        "the DIL's settled frequency marked")
+    cf.add_argument("out", type=Path, help="output folder (cot_frequency.json/.md/.png)")
+    cf.add_argument("--frequencies", type=_frequency_list, default=None,
+                    help="comma-separated (Hz; default 0.3 to 1.6 by 0.1)")
+    cf.add_argument("--rollouts", type=_positive_int, default=4)
+    cf.add_argument("--seconds", type=_positive_float, default=10.0, help="per walk")
+    cf.add_argument("--dil-trials", type=_non_negative_int, default=2,
+                    help="DIL trials for its settled frequency (0: none)")
+    cf.add_argument("--dil-seconds", type=_positive_float, default=150.0)
+    cf.add_argument("--seed", type=_non_negative_int, default=0)
+    cf.add_argument("--threads", type=_non_negative_int, default=0)
+    cf.add_argument("--weights", type=str, default=None)
+    cf.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
+
+    sd = sub.add_parser("servo-delay", help="the system delay measured from the servos' "
+                        "sine and step responses (delay.json/.md, servo_response.png)")
+    sd.add_argument("out", type=Path, help="output folder")
+    sd.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
 
     _add_sweep_parser(sub)
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
@@ -538,7 +614,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                       budget.RECORD_ALL_BYTES_PER_TICK, args.threads, batches=runs, kept=runs)
     weights = _weights(args.weights)
     cfg = EvaluateConfig(task=args.task, rollouts=args.rollouts, seed=args.seed,
-                         threads=args.threads, variation=VARIATIONS[args.variation])
+                         threads=args.threads, variation=VARIATIONS[args.variation],
+                         physics_timestep_s=args.physics_timestep)
     with _locked(out):
         rep = evaluate(cfg, weights, out)
     _print_eval(Console(), rep)
@@ -628,7 +705,8 @@ def _course(args: argparse.Namespace) -> int:
     controller = ControllerSpec(adaptive=args.controller == "dil", frequency_hz=args.frequency)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
-                       variation=VARIATIONS[args.variation], threads=args.threads)
+                       variation=VARIATIONS[args.variation], threads=args.threads,
+                       physics_timestep_s=args.physics_timestep)
     if controller.adaptive and args.frequency != 0.30:
         print("note: --frequency sets the DIL's start frequency")
     with _locked(args.out):
@@ -697,13 +775,17 @@ def _demo(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     _out_dir(args.out)
     budget.check_threads(args.threads)
+    if args.learn and args.physics_timestep is not None:
+        raise UserError("--physics-timestep: not with --learn (learning runs at the robot's "
+                        "timestep; relearn with `make weights` after changing it)")
     from locoadapt.experiments.reproduce import ReproduceConfig, reproduce
     from locoadapt.sim.randomize import VARIATIONS
 
     with _locked(args.out):
         path = reproduce(ReproduceConfig(out=args.out, quick=args.quick, learn=args.learn,
                                          variation=VARIATIONS[args.variation], seed=args.seed,
-                                         threads=args.threads))
+                                         threads=args.threads,
+                                         physics_timestep_s=args.physics_timestep))
     print(f"report written to {path}")
     return 0
 
@@ -801,6 +883,66 @@ def _physics_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _convergence_study(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import convergence
+
+    out = _out_dir(args.out, "OUT")
+    if len(set(args.timesteps)) < 2:
+        raise UserError("--timesteps: expected at least two different timesteps")
+    if args.rollouts < 2:
+        raise UserError("--rollouts: expected at least 2 (a noise floor needs a spread)")
+    if not args.seconds > 1.5:
+        raise UserError("--seconds: expected more than 1.5 (metrics start at 1.3 s)")
+    if args.dil_trials and not args.dil_seconds > 60.0:
+        raise UserError("--dil-seconds: expected more than 60 (the DIL rises for about "
+                        "100 s; its settled frequency is the mean of the last 30 s)")
+    weights = _weights(args.weights)
+    cfg = convergence.ConvergenceConfig(
+        timesteps_s=tuple(sorted(set(args.timesteps), reverse=True)),
+        frequencies_hz=args.frequencies, rollouts=args.rollouts, seconds=args.seconds,
+        seed=args.seed, threads=args.threads, dil_trials=args.dil_trials,
+        dil_seconds=args.dil_seconds)
+    with _locked(out):
+        result = convergence.run_study(cfg, weights)
+        convergence.write_study(out, result)
+    print(convergence.render_table(result))
+    print(f"outputs in {out}")
+    return 0
+
+
+def _cot_frequency(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import cot_frequency
+
+    out = _out_dir(args.out, "OUT")
+    if args.dil_trials and not args.dil_seconds > 30.0:
+        raise UserError("--dil-seconds: expected more than 30 (the settled window)")
+    weights = _weights(args.weights)
+    kw = {} if args.frequencies is None else {"frequencies_hz": args.frequencies}
+    cfg = cot_frequency.CotFrequencyConfig(
+        rollouts=args.rollouts, seconds=args.seconds, dil_trials=args.dil_trials,
+        dil_seconds=args.dil_seconds, seed=args.seed, threads=args.threads,
+        physics_timestep_s=args.physics_timestep, **kw)
+    with _locked(out):
+        result = cot_frequency.run(cfg, weights)
+        cot_frequency.write(out, result)
+    print(cot_frequency.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
+def _servo_delay(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import delay
+    from locoadapt.robots.morf import MORF
+
+    out = _out_dir(args.out, "OUT")
+    with _locked(out):
+        result = delay.measure(MORF, delay.DelayConfig(physics_timestep_s=args.physics_timestep))
+        delay.write(out, result)
+    print(delay.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import runpy
 
@@ -848,7 +990,8 @@ def _sweep(args: argparse.Namespace) -> int:
 COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _course,
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
-            "sweep": _sweep, "replay": _replay}
+            "convergence-study": _convergence_study, "cot-frequency": _cot_frequency,
+            "servo-delay": _servo_delay, "sweep": _sweep, "replay": _replay}
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ from locoadapt.experiments.course import (
 )
 from locoadapt.io import save_figure, write_text_atomic
 from locoadapt.learn.weights import WeightSet, load_shipped, merge_learned, shipped_weights_dir
+from locoadapt.robots.calibration import calibration_lines
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.tasks import learning_order
 from locoadapt.tasks.course import SETTLED_STRAIGHT, STEERING, STEPS, default_course
@@ -105,6 +106,8 @@ class ReproduceConfig:
     variation: Variation = DEFAULT_VARIATION
     seed: int = 0
     threads: int = 0
+    physics_timestep_s: float | None = None
+    """MuJoCo timestep of the course trials (None: the robot's)."""
 
 
 @dataclass
@@ -258,7 +261,8 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     runs: dict[str, CourseRun] = {}
     for controller in CONTROLLERS:
         run = run_course(CourseConfig(controller=controller, trials=trials, seed=cfg.seed,
-                                      variation=cfg.variation, threads=cfg.threads),
+                                      variation=cfg.variation, threads=cfg.threads,
+                                      physics_timestep_s=cfg.physics_timestep_s),
                          weights, layout)
         runs[controller.label] = run
     write_outputs(out / "course", runs, layout)
@@ -272,6 +276,14 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     standby = robot.motor_model.standby_power_w(robot.n_joints)
     report = render_report(summary, source, trials, time.perf_counter() - t0, fig2, cfg,
                            bound, standby)
+    report += "\n".join(["", "## Calibrations (not reproductions)", "",
+                          *calibration_lines(robot.calibrations), ""])
+    from locoadapt.experiments import delay
+
+    measured = delay.measure(robot)           # the system delay, from the servos' response
+    delay.write(out / "delay", measured)
+    report += "\n".join(["", delay.render(measured).replace("# ", "## ", 1),
+                          "![servo response](delay/servo_response.png)", ""])
     return write_text_atomic(out / "report.md", report)
 
 
@@ -450,6 +462,8 @@ def _power_and_tracking(summary: dict, labels: list[str], standby_w: float) -> l
            "| | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for key, name in (("cost_of_transport", "CoT, mechanical (paper's P = sum |tau omega|)"),
                       ("cost_of_transport_electrical", "CoT, electrical (DC-motor model)"),
+                      ("cost_of_transport_electrical_no_standby",
+                       "CoT, electrical without standby"),
                       ("mean_power_w", "mean mechanical power (W)"),
                       ("mean_electrical_power_w", "mean electrical power (W)"),
                       ("speed_mps", "speed along the path (m/s)"),
@@ -477,7 +491,7 @@ def _power_and_tracking(summary: dict, labels: list[str], standby_w: float) -> l
 
 PHASE_METRICS = ("speed_mps", "mean_frequency_hz", "cost_of_transport",
                  "cost_of_transport_electrical", "tracking_error_delayed", "tracking_error",
-                 "heading_error", "roll", "tilt", "slippage")
+                 "heading_error", "roll", "tilt", "slippage", "slip_distance_m")
 
 
 def _phase_tables(summary: dict, labels: list[str]) -> list[str]:

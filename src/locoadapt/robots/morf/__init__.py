@@ -7,23 +7,46 @@ from :mod:`locoadapt.robots.morf.constants`, which also generates ``morf.xml``.
 from pathlib import Path
 
 from locoadapt.control.dil import DILConfig
+from locoadapt.robots.calibration import Calibration
 from locoadapt.robots.morf import constants as _c
 from locoadapt.robots.spec import RobotSpec, ServoSpec
 
 MJCF_PATH = Path(__file__).with_name("morf.xml")
 
-MORF_DIL = DILConfig(delay_steps=4, error_reduction="mean", error_gain=1.0)
+MORF_DIL = DILConfig(delay_steps=_c.system_delay_ticks, error_reduction="mean", error_gain=1.0)
 """The DIL on MORF: the paper's gains and beta = 0.02.
 
 - ``delay_steps`` = 4: the system delay Delta_S of the simulated robot (1 tick of command
-  latency + about 3 ticks of servo lag): the delay that minimises the forward-model error
-  of the learned gait at 0.30 Hz.
+  latency + about 2.6 ticks of servo lag), measured from the servos' sine responses
+  (:data:`constants.system_delay_ticks`, :mod:`locoadapt.experiments.delay`), not fitted
+  to any controller's error.
 - ``error_reduction`` = "mean": the error is the mean absolute error over the 18 joints
   (rad), so beta = 0.02 rad is a per-joint error; with the sum (beta 18 x stricter) the
   frequency could not rise at all. ``error_gain`` stays 1 (FACTS.md section 3);
   ``python -m locoadapt.experiments.calibrate_dil`` measures the error against frequency
   and the settled frequency for other gains.
 """
+
+CALIBRATIONS: tuple[Calibration, ...] = (
+    Calibration(
+        name="MORF_DIL.error_reduction, MORF_DIL.error_gain", value='"mean", 1.0',
+        calibrated_to="the DIL's settled frequency walking straight, 1.13 Hz (paper, "
+        "section 3.3), with the paper's beta = 0.02 and gains",
+        how="the unit of the tracking error against beta is not in the paper; the mean "
+        "absolute error over the 18 joints settles near it, the sum (18 x stricter) never "
+        "lets the frequency rise; `python -m locoadapt.experiments.calibrate_dil` measures "
+        "the settled frequency for other gains",
+        matched_figure="dil_settled_frequency"),
+    Calibration(
+        name="constants.tibia_length_m", value=f"{_c.tibia_length_m} m",
+        calibrated_to="MORF's leg length, 0.25 m (paper, section 2)",
+        how="the public model's 0.115 m tibia lengthened so that TC axis to foot tip, "
+        "stretched, is 0.25 m"),
+)
+"""Every MORF constant set to match a number from the paper
+(:mod:`locoadapt.robots.calibration`). Not calibrations: the system delay (measured from
+the servos' response, :data:`constants.system_delay_ticks`), the servo figures (the
+datasheet), the mass (the robot's)."""
 
 MORF = RobotSpec(
     name="morf",
@@ -48,17 +71,18 @@ MORF = RobotSpec(
     flat_ground_range_m=_c.flat_ground_range_m,
     learning_frequency_hz=_c.learning_frequency_hz,
     servo=ServoSpec(
-        stall_torque_nm=_c.stall_torque_nm,
-        no_load_speed_radps=_c.no_load_speed_radps,
+        supply_voltage_v=_c.supply_voltage_v,
+        winding_resistance_ohm=_c.winding_resistance_ohm,
+        torque_constant_nm_per_a=_c.torque_constant_nm_per_a,
+        back_emf_constant_vs_per_rad=_c.back_emf_constant_vs_per_rad,
         full_pwm_error_rad=_c.full_pwm_error_rad,
         armature_kgm2=_c.armature_kgm2,
         frictionloss_nm=_c.frictionloss_nm,
-        supply_voltage_v=_c.supply_voltage_v,
-        stall_current_a=_c.stall_current_a,
         standby_current_a=_c.standby_current_a,
     ),
     dil=MORF_DIL,
+    calibrations=CALIBRATIONS,
 )
 """MORF as one object: pass it to tasks, the simulation and the controller factory."""
 
-__all__ = ["MJCF_PATH", "MORF", "MORF_DIL"]
+__all__ = ["CALIBRATIONS", "MJCF_PATH", "MORF", "MORF_DIL"]

@@ -1,0 +1,55 @@
+"""``--physics-timestep`` on evaluate, course and reproduce (issue 16): parsed as ``1/N``
+or a number, refused (one line, exit 2) where it does not divide the control tick, and
+applied: an evaluation at 1/240 s runs 4 substeps a tick and says so in its output."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from locoadapt.cli import main
+
+LOCOADAPT = [sys.executable, "-m", "locoadapt.cli"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["course", "--physics-timestep", "1/1000"], "divides the 60 Hz control tick"),
+    (["evaluate", "walk", "--physics-timestep", "abc"], "'abc'"),
+    (["reproduce", "--physics-timestep=-1/480"], "got -1/480"),
+    (["reproduce", "--learn", "--physics-timestep", "1/960"], "not with --learn"),
+])
+def test_bad_timestep_is_one_line_and_exit_2(argv, needle, tmp_path):
+    proc = subprocess.run(LOCOADAPT + argv + ["--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert needle in lines[-1] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "walk", "--rollouts", "1", "--threads", "1",
+                 "--physics-timestep", "1/240", "--out", str(out)]) == 0
+    rep = json.loads((out / "evaluation.json").read_text())
+    assert rep["physics_timestep_s"] == pytest.approx(1 / 240)
+    assert rep["with"]["slip_distance_m"]["mean"] is not None
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["convergence-study", "{out}", "--timesteps", "1/480"], "at least two different"),
+    (["convergence-study", "{out}", "--rollouts", "1"], "at least 2"),
+    (["convergence-study", "{out}", "--timesteps", "1/480,1/1000"], "divides the 60 Hz"),
+    (["cot-frequency", "{out}", "--dil-seconds", "10"], "more than 30"),
+    (["cot-frequency", "{out}", "--frequencies", "0.3,-1"], "positive number"),
+    (["servo-delay", "{file}"], "{file}"),
+])
+def test_bad_study_invocations(argv, needle, tmp_path):
+    (tmp_path / "f").write_text("a file")
+    subst = {"out": str(tmp_path / "o"), "file": str(tmp_path / "f")}
+    proc = subprocess.run(LOCOADAPT + [a.format(**subst) for a in argv],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert needle.format(**subst) in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr and not (tmp_path / "o").exists()
