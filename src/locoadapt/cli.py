@@ -11,16 +11,21 @@ import signal
 _EARLY_INTERRUPTS: list[int] = []
 _EARLY_HOLD = __name__ == "__main__" and signal.getsignal(signal.SIGINT) is \
     signal.default_int_handler
-if _EARLY_HOLD:     # python -m locoadapt.cli: hold Ctrl-C from the first line (see main)
-    signal.signal(signal.SIGINT, lambda signum, frame: _EARLY_INTERRUPTS.append(signum))
+if _EARLY_HOLD:     # python -m locoadapt.cli: hold Ctrl-C, SIGTERM, SIGHUP from the first line
+    for _sig in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)):
+        if _sig is not None and signal.getsignal(_sig) is not signal.SIG_IGN:
+            signal.signal(_sig, lambda signum, frame: _EARLY_INTERRUPTS.append(signum))
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from locoadapt import budget  # noqa: E402
-from locoadapt.errors import Interrupted, UserError  # noqa: E402
+from locoadapt import budget, signals  # noqa: E402
+from locoadapt.errors import Interrupted, OutputError, UserError  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,6 +70,28 @@ def _file_path(text: str) -> Path:
     return Path(text)
 
 
+def _dir_path(text: str) -> Path:
+    """An output folder (an empty path would mean the current folder: refused)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a folder, got an empty path")
+    return Path(text)
+
+
+def _input_path(text: str) -> Path:
+    """An input file (an empty path would name the current folder: refused)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a file, got an empty path")
+    return Path(text)
+
+
+def _input_spec(text: str) -> str:
+    """A weights file or folder (not empty: that would be the current folder)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a weights file or folder, got an empty "
+                                         "path")
+    return text
+
+
 def _fraction(text: str) -> float:
     v = _positive_float(text)
     if v > 1.0:
@@ -84,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     d = sub.add_parser("demo", help="combined controller with DIL on the course (shipped weights)")
-    d.add_argument("--out", type=Path, default=Path("runs/demo"))
+    d.add_argument("--out", type=_dir_path, default=Path("runs/demo"))
     d.add_argument("--video", type=_file_path, default=None,
                    help="also write an MP4 of the trial")
     d.add_argument("--seed", type=_non_negative_int, default=0)
@@ -98,9 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     lr.add_argument("--runs", type=_positive_int, default=5)
     lr.add_argument("--seed", type=_non_negative_int, default=0)
     lr.add_argument("--threads", type=_non_negative_int, default=0, help="0 = all cores")
-    lr.add_argument("--base", type=str, default=None,
+    lr.add_argument("--base", type=_input_spec, default=None,
                     help="weights file/dir of the frozen base (module tasks); default shipped")
-    lr.add_argument("--out", type=Path, default=None, help="default runs/learn-TASK")
+    lr.add_argument("--out", type=_dir_path, default=None, help="default runs/learn-TASK")
     lr.add_argument("--resume", action="store_true", help="continue the run in --out")
     lr.add_argument("--no-eval", action="store_true", help="skip the evaluation afterwards")
     lr.add_argument("--backend", choices=["local", "ray"], default="local",
@@ -111,23 +138,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="10 seeded rollouts of learned weights, +- modules")
     ev.add_argument("task", choices=task_names, metavar="TASK")
-    ev.add_argument("--weights", type=str, default=None, help="weights file/dir; default shipped")
+    ev.add_argument("--weights", type=_input_spec, default=None,
+                    help="weights file/dir; default shipped")
     ev.add_argument("--rollouts", type=_positive_int, default=10)
     ev.add_argument("--seed", type=_non_negative_int, default=0)
     ev.add_argument("--threads", type=_non_negative_int, default=0)
     ev.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
-    ev.add_argument("--out", type=Path, default=None)
+    ev.add_argument("--out", type=_dir_path, default=None)
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
     co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
     co.add_argument("--frequency", type=_positive_float, default=0.30, help="Hz (fixed mode)")
     co.add_argument("--trials", type=_positive_int, default=10)
     co.add_argument("--seed", type=_non_negative_int, default=0)
-    co.add_argument("--weights", type=str, default=None)
+    co.add_argument("--weights", type=_input_spec, default=None)
     co.add_argument("--motor-performance", type=_fraction, default=None,
                     help="motor performance in the slow zone (default: the layout's, 0.7)")
-    co.add_argument("--layout", type=Path, default=None, help="course layout JSON file")
+    co.add_argument("--layout", type=_input_path, default=None, help="course layout JSON file")
     co.add_argument("--write-layout", type=_file_path, default=None, metavar="FILE",
                     help="write the default layout (to edit into a variant) and exit")
     co.add_argument("--step-height", type=_positive_float, default=None,
@@ -136,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="width of the steps across the path (m; the default layout's 1.6)")
     co.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
-    co.add_argument("--out", type=Path, default=Path("runs/course"))
+    co.add_argument("--out", type=_dir_path, default=Path("runs/course"))
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
 
@@ -146,14 +174,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
     rp.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the trials")
-    rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
+    rp.add_argument("--out", type=_dir_path, default=Path("runs/reproduce"))
     rp.add_argument("--threads", type=_non_negative_int, default=0)
 
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
     vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
     vw.add_argument("--video", type=_file_path, default=None,
                     help="render an MP4 headless instead")
-    vw.add_argument("--weights", type=str, default=None)
+    vw.add_argument("--weights", type=_input_spec, default=None)
     vw.add_argument("--frequency", type=_positive_float, default=0.30)
     vw.add_argument("--seconds", type=_positive_float, default=None,
                     help="length of the video / snapshot rollout (default: the task's)")
@@ -208,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ps = sub.add_parser("physics-study", help="physics settings: speed against fidelity "
                         "(measured: about 12 min)")
-    ps.add_argument("out", type=Path, help="output folder (results.json, results.md, plot)")
+    ps.add_argument("out", type=_dir_path, help="output folder (results.json, results.md, plot)")
     ps.add_argument("--quick", action="store_true", help="three settings, short runs (< 1 min)")
     ps.add_argument("--tolerance", type=_positive_float, default=0.05,
                     help="allowed relative deviation of every fidelity figure")
@@ -225,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_sweep_parser(sub) -> None:
     sw = sub.add_parser("sweep", help="many configurations of course trials, evaluation "
                         "rollouts or learning runs (local or Ray)")
-    sw.add_argument("file", type=Path, nargs="?", default=None,
+    sw.add_argument("file", type=_input_path, nargs="?", default=None,
                     help="sweep file (.toml or .json); see README, section Sweeps")
     sw.add_argument("--kind", choices=["course", "evaluate", "learn"], default=None,
                     help="what a configuration runs (default: the file's, else course)")
@@ -235,11 +263,11 @@ def _add_sweep_parser(sub) -> None:
     sw.add_argument("--trials", type=_positive_int, default=None,
                     help="trials per configuration (course trials, evaluation rollouts, "
                     "learning runs; default the file's, else 4)")
-    sw.add_argument("--layout", type=Path, default=None, help="course layout JSON file")
-    sw.add_argument("--weights", type=str, default=None,
+    sw.add_argument("--layout", type=_input_path, default=None, help="course layout JSON file")
+    sw.add_argument("--weights", type=_input_spec, default=None,
                     help="weights file/dir (default shipped; learn: the frozen base)")
     sw.add_argument("--task", default=None, help="evaluate / learn: the task (default walk)")
-    sw.add_argument("--out", type=Path, default=Path("runs/sweep"))
+    sw.add_argument("--out", type=_dir_path, default=Path("runs/sweep"))
     sw.add_argument("--resume", action="store_true", help="continue the sweep in --out")
     sw.add_argument("--backend", choices=["local", "ray"], default="local")
     sw.add_argument("--ray", metavar="ADDRESS", default=None,
@@ -304,40 +332,63 @@ def _hw_error(text: str) -> tuple[int, str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command. Exit status: 0 done, 1 the run itself failed (e.g. every trial
-    went unstable), 2 bad input (one line on stderr), 130 interrupted by Ctrl-C (one line
-    on stderr saying what was kept)."""
+    went unstable) or an output could not be written (a full disk: one line), 2 bad input
+    (one line on stderr), 128 + the signal's number when stopped by Ctrl-C (130), SIGTERM
+    (143) or SIGHUP (129): one line on stderr saying what was kept."""
     try:
-        if _EARLY_HOLD:         # the hold from the module's first line ends here
-            signal.signal(signal.SIGINT, signal.default_int_handler)
+        signals.install()       # the hold from the module's first line ends here
         if _EARLY_INTERRUPTS:
+            signals.note(_EARLY_INTERRUPTS[0])
             raise KeyboardInterrupt
         from locoadapt.io import deferred_interrupts
 
         with deferred_interrupts():     # Ctrl-C while MuJoCo's extensions initialise breaks
             parser = build_parser()     # their import: held back until they are loaded
         args = parser.parse_args(argv)
+        _refuse_ignored_options(parser, args, sys.argv[1:] if argv is None else argv)
         _quiet_mujoco()
         return COMMANDS[args.command](args)
     except UserError as err:
         print(f"locoadapt: error: {err}", file=sys.stderr)
         return 2
+    except OutputError as err:
+        signals.ignore_further()
+        print(f"locoadapt: error: {err}; the files written before it are complete, none was "
+              "left half-written", file=sys.stderr)
+        return 1
     except Interrupted as err:
-        _ignore_further_interrupts()
-        print(f"locoadapt: interrupted (Ctrl-C): {err}", file=sys.stderr)
-        return 130
-    except KeyboardInterrupt:
+        signals.ignore_further()
+        print(f"locoadapt: interrupted ({signals.name(signals.received())}): {err}",
+              file=sys.stderr)
+        return signals.exit_status()
+    except KeyboardInterrupt as exc:
+        _note_signal_of(exc)
         return _interrupted()
     except ImportError as err:          # an extension whose import Ctrl-C broke
         if not _caused_by_interrupt(err):
             raise
         return _interrupted()
+    except OSError as err:              # a failed read or write outside the writers
+        signals.ignore_further()
+        where = f" ({err.filename})" if err.filename else ""
+        print(f"locoadapt: error: {err.strerror or err}{where}; the files written before "
+              "it are complete, none was left half-written", file=sys.stderr)
+        return 1
+
+
+def _note_signal_of(exc: KeyboardInterrupt) -> None:
+    """A KeyboardInterrupt raised by a handler that says ``signal N`` (the hardware
+    plant's own SIGTERM/SIGHUP handlers) records N, unless one was recorded already."""
+    text = str(exc.args[0]) if exc.args else ""
+    if text.startswith("signal ") and text[7:].isdigit() and not signals.recorded():
+        signals.note(int(text[7:]))
 
 
 def _interrupted() -> int:
-    _ignore_further_interrupts()
-    print("locoadapt: interrupted (Ctrl-C); every file written so far is complete, none "
-          "was left half-written", file=sys.stderr)
-    return 130
+    signals.ignore_further()
+    print(f"locoadapt: interrupted ({signals.name(signals.received())}); every file written "
+          "so far is complete, none was left half-written", file=sys.stderr)
+    return signals.exit_status()
 
 
 def _caused_by_interrupt(err: BaseException) -> bool:
@@ -353,12 +404,12 @@ def _caused_by_interrupt(err: BaseException) -> bool:
 
 def entry() -> None:
     """The ``locoadapt`` program: :func:`main`, then exit with its status. After Ctrl-C
-    the process exits with 130 even where the KeyboardInterrupt passed through a C
-    extension that leaves CPython's "unhandled KeyboardInterrupt" mark (which would make
-    the interpreter kill itself with SIGINT at exit, status -2): the exit handlers run
-    and the streams are flushed first."""
+    (or SIGTERM, SIGHUP) the process exits with 128 + the signal's number even where the
+    KeyboardInterrupt passed through a C extension that leaves CPython's "unhandled
+    KeyboardInterrupt" mark (which would make the interpreter kill itself with SIGINT at
+    exit, status -2): the exit handlers run and the streams are flushed first."""
     code = main()
-    if code == 130:
+    if code > 128:
         import atexit
 
         atexit._run_exitfuncs()
@@ -367,16 +418,8 @@ def entry() -> None:
                 stream.flush()
             except (OSError, ValueError):
                 pass
-        os._exit(130)
+        os._exit(code)
     raise SystemExit(code)
-
-
-def _ignore_further_interrupts() -> None:
-    import signal
-    import threading
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _quiet_mujoco() -> None:
@@ -413,13 +456,11 @@ def _out_file(path: Path | None, option: str, *suffixes: str) -> Path | None:
     return path
 
 
-def _locked(out: Path | None):
+def _locked(out: Path | None, option: str = "--out"):
     """The output folder's lock (a no-op context without a folder)."""
-    import contextlib
-
     from locoadapt.paths import OutputLock
 
-    return contextlib.nullcontext() if out is None else OutputLock(out)
+    return contextlib.nullcontext() if out is None else OutputLock(out, option)
 
 
 def _check_frequency(frequency_hz: float, with_dil: bool, what: str = "") -> None:
@@ -455,10 +496,116 @@ def _check_sim_budget(options: str, n_sims: int, seconds: float, record_bytes: f
     budget.check(options, budget.Estimate(est.bytes + extra_bytes, est.seconds + extra_s), hint)
 
 
-def _weights(spec: str | None):
+def _weights(spec: str | None, option: str = "--weights", modules: tuple = ()):
+    """The weights of ``option`` (shipped if None); ``modules``: the sub-behaviour
+    modules the command runs, which the weights must have (a run that used the untrained
+    zero pattern of a missing module would report "with" and "without" it identical)."""
     from locoadapt.learn.weights import load_shipped, load_weights
 
-    return load_shipped() if spec is None else load_weights(spec)
+    if spec == "":
+        raise UserError(f"{option}: expected a weights file or folder, got an empty path")
+    with _reading(option):
+        ws = load_shipped() if spec is None else load_weights(spec)
+    missing = [m.name for m in modules if m.name not in ws.modules]
+    if missing:
+        have = ", ".join(sorted(ws.modules)) or "none"
+        raise UserError(f"{option} {spec}: the weights have no {' or '.join(missing)} module "
+                        f"(they have: {have}); learn it with locoadapt learn {missing[0]} "
+                        f"or pass weights that have it")
+    return ws
+
+
+@contextlib.contextmanager
+def _reading(option: str):
+    """An input file's UserError, with the option that named the file in front."""
+    try:
+        yield
+    except UserError as err:
+        text = str(err)
+        if text.startswith(option):
+            raise
+        raise UserError(f"{option}: {text}") from None
+
+
+@dataclass(frozen=True)
+class _Ignored:
+    """An option that a command would ignore (or that conflicts with another) in a given
+    situation: refused with ``option: why``, before any work."""
+
+    command: str
+    options: tuple[str, ...]
+    when: Callable[[argparse.Namespace, set[str]], bool]
+    why: str
+
+
+_IGNORED = (
+    _Ignored("course", ("trials", "seed", "out", "controller", "frequency", "weights",
+                        "variation", "video", "threads"),
+             lambda a, given: a.write_layout is not None,
+             "--write-layout only writes the layout and runs nothing"),
+    _Ignored("run", ("port", "calibration", "baud", "latency_timer_ms"),
+             lambda a, given: a.backend != "dynamixel",
+             "only with --backend dynamixel (the {backend} backend has no bus)"),
+    _Ignored("run", ("realtime",), lambda a, given: a.backend != "sim",
+             "only with --backend sim (the {backend} backend always runs in real time)"),
+    _Ignored("learn", ("ray",), lambda a, given: "backend" in given and a.backend == "local",
+             "conflicts with --backend local (--ray implies --backend ray)"),
+    _Ignored("sweep", ("ray",), lambda a, given: "backend" in given and a.backend == "local",
+             "conflicts with --backend local (--ray implies --backend ray)"),
+    _Ignored("sweep", ("workers", "threads"),
+             lambda a, given: a.backend == "ray" or a.ray is not None,
+             "only with --backend local (Ray gives each node's actors its CPUs)"),
+    _Ignored("sweep", ("actors_per_node",),
+             lambda a, given: a.backend == "local" and a.ray is None,
+             "only with --backend ray"),
+    _Ignored("physics-study", ("quick",),
+             lambda a, given: a.report_only,
+             "--report-only rewrites the report of OUT/results.json and simulates nothing"),
+)
+"""The one table of options refused because they would be ignored (see
+:func:`_refuse_ignored_options`)."""
+
+
+def _given_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
+    """The ``dest`` of every option given on the command line ``argv`` (not left at its
+    default): ``argv`` parsed again with every default suppressed."""
+    saved: list[tuple[argparse.Action, object]] = []
+    parsers: list[tuple[argparse.ArgumentParser, dict]] = []
+
+    def suppress(p: argparse.ArgumentParser) -> None:
+        parsers.append((p, p._defaults))
+        p._defaults = {}
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    suppress(sub)
+            elif not action.required:
+                saved.append((action, action.default))
+                action.default = argparse.SUPPRESS
+
+    suppress(parser)
+    try:
+        return set(vars(parser.parse_args(argv)))
+    finally:
+        for action, default in saved:
+            action.default = default
+        for p, defaults in parsers:
+            p._defaults = defaults
+
+
+def _refuse_ignored_options(parser: argparse.ArgumentParser, args: argparse.Namespace,
+                            argv: list[str]) -> None:
+    """Every option the command would ignore, or that conflicts with another (the table
+    :data:`_IGNORED`), is refused: one line naming it, exit status 2."""
+    rules = [r for r in _IGNORED if r.command == args.command]
+    if not rules:
+        return
+    given = _given_options(parser, list(argv))
+    for rule in rules:
+        hit = [o for o in rule.options if o in given]
+        if hit and rule.when(args, given):
+            option = "--" + hit[0].replace("_", "-")
+            raise UserError(f"{option}: " + rule.why.format(**vars(args)))
 
 
 def _learn(args: argparse.Namespace) -> int:
@@ -475,7 +622,7 @@ def _learn(args: argparse.Namespace) -> int:
         raise UserError(f"--base: only for module tasks (steer, climb); {args.task} learns the "
                         "base pattern itself")
     if args.base is not None:
-        _weights(args.base)         # a bad base file: its one line now, not after a lock
+        _weights(args.base, "--base")   # a bad base file: its one line now, not after a lock
     if args.resume and not has_checkpoint(out):
         raise UserError(f"--resume: {out} holds no learning run to resume (no "
                         f"{CHECKPOINT_NAME}); leave out --resume to start one there")
@@ -526,7 +673,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     runs = 1 + len(task.uses_modules)
     _check_sim_budget(f"--rollouts {args.rollouts}", args.rollouts, task.duration_s,
                       budget.RECORD_ALL_BYTES_PER_TICK, args.threads, batches=runs, kept=runs)
-    weights = _weights(args.weights)
+    weights = _weights(args.weights, modules=task.uses_modules)
     cfg = EvaluateConfig(task=args.task, rollouts=args.rollouts, seed=args.seed,
                          threads=args.threads, variation=VARIATIONS[args.variation])
     with _locked(out):
@@ -591,7 +738,8 @@ def _course(args: argparse.Namespace) -> int:
         _out_file(args.video, "--video", ".mp4")
         _check_frequency(args.frequency, True, "; the course runs the DIL with either "
                          "--controller, adapting or observing")
-    layout = CourseLayout.load(args.layout) if args.layout else default_course()
+    with _reading("--layout"):
+        layout = CourseLayout.load(args.layout) if args.layout else default_course()
     for option, value, most, why, change in (
             ("--step-height", args.step_height, 1.0, " (MORF's legs are 0.2 m long)",
              CourseLayout.with_step_height),
@@ -614,7 +762,9 @@ def _course(args: argparse.Namespace) -> int:
     _check_sim_budget(f"--trials {args.trials}", args.trials, layout.max_time_s,
                       budget.RECORD_COURSE_BYTES_PER_TICK, args.threads,
                       hint=f"the layout's max_time_s is {layout.max_time_s:g} s")
-    weights = _weights(args.weights)
+    from locoadapt.tasks import get_task
+
+    weights = _weights(args.weights, modules=get_task("course").uses_modules)
     controller = ControllerSpec(adaptive=args.controller == "dil", frequency_hz=args.frequency)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
@@ -773,11 +923,23 @@ def _emulate(args: argparse.Namespace) -> int:
 def _physics_study(args: argparse.Namespace) -> int:
     from locoadapt.experiments import physics_study
 
+    out = _out_dir(args.out, "OUT")
     if args.report_only:
-        physics_study.report_only(args.out, args.tolerance, args.climb_slack)
-    else:
-        physics_study.run_study(args.out, quick=args.quick, tolerance=args.tolerance,
-                                climb_slack=args.climb_slack)
+        with _reading("OUT"):
+            from locoadapt.io import read_input
+
+            read_input(out / "results.json", "physics-study results")
+    with _locked(out, "OUT"):
+        try:
+            if args.report_only:
+                physics_study.report_only(out, args.tolerance, args.climb_slack)
+            else:
+                physics_study.run_study(out, quick=args.quick, tolerance=args.tolerance,
+                                        climb_slack=args.climb_slack)
+        except KeyboardInterrupt:
+            raise Interrupted(f"the study's outputs in {out} (results.json, results.md, the "
+                              "plot, log.txt) are written only when it finishes; none of "
+                              "this run's is there") from None
     return 0
 
 
@@ -796,6 +958,7 @@ def _bench(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from locoadapt.experiments.sweep import (
         SweepSpec,
+        check_sweep,
         load_sweep_file,
         parse_cli_params,
         run_sweep,
@@ -803,13 +966,33 @@ def _sweep(args: argparse.Namespace) -> int:
     )
     from locoadapt.parallel import make_backend
 
-    spec = load_sweep_file(args.file) if args.file else SweepSpec(kind=args.kind or "course")
+    with _reading("FILE"):
+        spec = load_sweep_file(args.file) if args.file else SweepSpec(kind=args.kind or "course")
     if args.kind is not None and args.kind != spec.kind:
         raise UserError(f"--kind {args.kind}: the sweep file {args.file} is a {spec.kind} sweep")
     spec = with_cli(spec, parse_cli_params(args.param, spec.kind), trials=args.trials,
                     layout=None if args.layout is None else str(args.layout),
                     weights=args.weights, task=args.task)
     out = _out_dir(args.out)
+    budget.check_threads(args.threads)
+    if args.workers > budget.MAX_THREADS:
+        raise UserError(f"--workers {args.workers}: expected 0 (one per core) to "
+                        f"{budget.MAX_THREADS}")
+    if args.resume and not (out / "sweep.json").exists():
+        raise UserError(f"--resume: {out} holds no sweep to resume (no sweep.json); leave out "
+                        "--resume to start one there")
+    if spec.layout is not None:
+        with _reading("--layout"):
+            from locoadapt.tasks.course import CourseLayout
+
+            CourseLayout.load(Path(spec.layout))
+    if spec.weights is not None:
+        from locoadapt.tasks import get_task
+
+        modules = () if spec.kind == "learn" else get_task(
+            "course" if spec.kind == "course" else spec.task or "walk").uses_modules
+        _weights(spec.weights, modules=modules)
+    check_sweep(spec, workers=args.workers or (os.cpu_count() or 1), threads=args.threads)
     with _locked(out):
         backend = make_backend("ray" if args.ray else args.backend, ray_address=args.ray,
                                workers=args.workers, threads=args.threads,

@@ -131,7 +131,7 @@ class Reader:
                what: str = "") -> float:
         """``value`` as a finite float within the given bounds."""
         expected = _range_text("a number", gt, ge, lt, le) + (f" ({what})" if what else "")
-        if not is_number(value) or not math.isfinite(value):
+        if not is_number(value) or not _finite(value):
             self.fail(path, expected.replace("a number", "a finite number", 1), value)
         v = float(value)
         if ((gt is not None and not v > gt) or (ge is not None and not v >= ge)
@@ -181,6 +181,15 @@ class Reader:
                 self.fail(path, f"a {what} not used before (already used by {seen[name]})",
                           name)
             seen[name] = path
+
+
+def _finite(value: int | float) -> bool:
+    """A finite number that a float holds (``math.isfinite`` raises OverflowError for an
+    integer beyond float range)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def _range_text(kind: str, gt, ge, lt, le) -> str:

@@ -959,13 +959,12 @@ def run_study(out_dir: Path, quick: bool = False, tolerance: float = 0.05,
     load_start = [round(x, 2) for x in os.getloadavg()]
     out_dir.mkdir(parents=True, exist_ok=True)
     sz = QUICK if quick else Sizes()
-    log_f = (out_dir / "log.txt").open("w")
+    log_lines: list[str] = []     # log.txt is written with the results (complete or absent)
 
     def log(msg: str) -> None:
         line = f"[{time.perf_counter() - t_start:7.1f} s] {msg}"
         print(line, flush=True)
-        log_f.write(line + "\n")
-        log_f.flush()
+        log_lines.append(line + "\n")
 
     weights = api_weights()
     study = study_settings(quick)
@@ -1033,7 +1032,7 @@ def run_study(out_dir: Path, quick: bool = False, tolerance: float = 0.05,
         f"(loop x{res['recommendation']['loop_ratio']:.2f}); noise-aware: "
         f"{res['recommendation_noise_aware']['name']}; slippage not judged: "
         f"{res['recommendation_no_slippage']['name']}; wall {res['wall_s']:.0f} s")
-    log_f.close()
+    write_text_atomic(out_dir / "log.txt", "".join(log_lines))
     return res
 
 

@@ -26,6 +26,7 @@ read back gives exactly the floats that were computed.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import itertools
@@ -41,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from locoadapt.errors import Interrupted, UserError
+from locoadapt.errors import Interrupted, UserError, output_error
 from locoadapt.experiments.sweep_jobs import (
     FAILED,
     FIXED_COLUMNS,
@@ -51,7 +52,13 @@ from locoadapt.experiments.sweep_jobs import (
     run_job,
     run_learning_point,
 )
-from locoadapt.io import load_json, save_json_atomic, write_text_atomic
+from locoadapt.io import (
+    check_json_values,
+    load_json,
+    read_input,
+    save_json_atomic,
+    write_text_atomic,
+)
 from locoadapt.robots.morf import MORF
 
 KINDS = ("course", "evaluate", "learn")
@@ -172,6 +179,13 @@ def _describe(value: Any) -> str:
     return "null" if value is None else repr(value)
 
 
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:           # an integer beyond float range
+        return False
+
+
 def _check_value(param: Param, value: Any, source: str, where: str) -> Any:
     """``value`` if it has ``param``'s type (ints are numbers too), else one UserError."""
     ok = False
@@ -183,7 +197,7 @@ def _check_value(param: Param, value: Any, source: str, where: str) -> Any:
         what = "an integer"
     elif param.type is float:
         ok = (isinstance(value, int | float) and not isinstance(value, bool)
-              and math.isfinite(value))
+              and _finite(value))
         what = "a finite number"
         value = float(value) if ok else value
     else:
@@ -305,15 +319,17 @@ def load_sweep_file(path: Path) -> SweepSpec:
     source = f"sweep file {path}"
     if path.suffix == ".toml":
         try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise UserError(f"{source} not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise UserError(f"{source} cannot be read ({exc})") from None
+            text = read_input(path, "sweep").decode("utf-8")
+        except UnicodeDecodeError:
+            raise UserError(f"{source} is not valid TOML (not UTF-8 text)") from None
         try:
             d = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise UserError(f"{source} is not valid TOML ({exc})") from None
+        except RecursionError:
+            raise UserError(f"{source} is not valid TOML (nested too deeply to read)"
+                            ) from None
+        check_json_values(d, source)
     elif path.suffix == ".json":
         d = load_json(path, "sweep")
     else:
@@ -376,6 +392,105 @@ def with_cli(spec: SweepSpec, grid: Mapping[str, list[Any]], trials: int | None 
         d["trials"] = trials
     d.update({k: v for k, v in base.items() if v is not None})
     return spec_from_json(d, "command line")
+
+
+# ---------------------------------------------------------------------------- checks
+MAX_POINTS = 100_000
+"""A sweep of more configurations is refused before any is built (split it)."""
+MAX_STRAIGHT_SPEED_MPS = 1.0
+"""``straight_m`` is refused where walking it within the trial's time limit needs more
+than this speed (MORF's fastest measured course speed is about 0.4 m/s, at 1.6 Hz)."""
+MAX_STEP_HEIGHT_M = 1.0
+"""As ``locoadapt course --step-height``: MORF's legs are 0.2 m long."""
+
+
+def n_points(spec: SweepSpec) -> int:
+    """The number of configurations, without building them."""
+    return max(1, len(spec.points)) * math.prod(len(v) for v in spec.grid.values())
+
+
+def check_sweep(spec: SweepSpec, workers: int = 1, threads: int = 0) -> None:
+    """Refuse, before anything runs, a sweep that cannot give what it says: more than
+    :data:`MAX_POINTS` configurations, parameter values the configuration cannot use (a
+    step height on a layout without steps, a straight no robot walks in the time limit,
+    a frequency outside the controller's range), or one whose points x trials x simulated
+    time do not fit the machine's memory or :data:`locoadapt.budget.MAX_WALL_S`
+    (``workers`` configurations held in memory at once). One UserError line each."""
+    from locoadapt import budget
+    from locoadapt.control.cpg import phi_to_hz
+    from locoadapt.tasks import get_task
+
+    n = n_points(spec)
+    if n > MAX_POINTS:
+        raise UserError(f"sweep: {n} configurations, more than the {MAX_POINTS} a sweep may "
+                        "have; split it into several sweeps")
+    points = spec.expand()
+    layout = None
+    if spec.kind == "course":
+        from locoadapt.tasks.course import CourseLayout, default_course
+
+        layout = CourseLayout.load(Path(spec.layout)) if spec.layout else default_course()
+    rate = MORF.control_rate_hz
+    dil_lo = float(phi_to_hz(MORF.dil.phi_min, rate))
+    dil_hi = float(phi_to_hz(MORF.dil.phi_max, rate))
+    layout_name = f"the layout {spec.layout}" if spec.layout else "the default course"
+
+    def refuse(name: str, value: Any, why: str) -> None:
+        raise UserError(f"sweep parameter {name} = {_describe(value)}: {why}")
+
+    total = budget.Estimate(0.0, 0.0)
+    peak = 0.0
+    for p in points:
+        f = p.get("frequency_hz")
+        if spec.kind == "course" and f is not None and not dil_lo <= f <= dil_hi:
+            refuse("frequency_hz", f, f"expected {dil_lo:.4g} to {dil_hi:.4g} Hz (the course "
+                   "runs the DIL, adapting or observing: its phi bounds)")
+        if spec.kind != "course" and f is not None and not 0 < f < rate / 2:
+            refuse("frequency_hz", f, f"expected above 0 and below {rate / 2:g} Hz (the SO(2) "
+                   "CPG needs 0 < phi < pi rad/tick)")
+        if spec.kind == "course":
+            assert layout is not None
+            if p.get("step_height_m") is not None:
+                if not layout.steps:
+                    refuse("step_height_m", p["step_height_m"], f"{layout_name} has no steps")
+                if p["step_height_m"] > MAX_STEP_HEIGHT_M:
+                    refuse("step_height_m", p["step_height_m"], f"expected at most "
+                           f"{MAX_STEP_HEIGHT_M:g} m (MORF's legs are 0.2 m long)")
+            if p.get("motor_performance") is not None and not layout.slow_zones:
+                refuse("motor_performance", p["motor_performance"],
+                       f"{layout_name} has no slow zones")
+            max_time = p.get("max_time_s") or layout.max_time_s
+            if p.get("straight_m") is not None:
+                if spec.layout:
+                    refuse("straight_m", p["straight_m"], "applies to the default course "
+                           "only, not to a layout file")
+                if p["straight_m"] > MAX_STRAIGHT_SPEED_MPS * max_time:
+                    refuse("straight_m", p["straight_m"], f"no robot walks it within the "
+                           f"{max_time:g} s time limit (that needs more than "
+                           f"{MAX_STRAIGHT_SPEED_MPS:g} m/s; MORF's fastest course speed "
+                           "is about 0.4 m/s)")
+            est = budget.simulation(spec.trials, max(max_time, 0.0) * rate,
+                                    budget.RECORD_COURSE_BYTES_PER_TICK, threads)
+        elif spec.kind == "evaluate":
+            task = get_task(spec.task or "walk")
+            duration = p.get("duration_s") or task.duration_s
+            est = budget.simulation(spec.trials, max(duration, 0.0) * rate,
+                                    budget.RECORD_ALL_BYTES_PER_TICK, threads)
+        else:
+            task = get_task(spec.task or "walk")
+            iterations, rollouts = max(p["iterations"], 1), max(p["rollouts"], 1)
+            est = budget.simulation(spec.trials * rollouts, task.duration_s * rate,
+                                    budget.RECORD_ALL_BYTES_PER_TICK, threads,
+                                    batches=iterations)
+            est = budget.Estimate(est.bytes + spec.trials * iterations
+                                  * budget.LEARN_ROW_BYTES, est.seconds)
+        total = budget.Estimate(total.bytes, total.seconds + est.seconds)
+        peak = max(peak, est.bytes)
+        if total.seconds > budget.MAX_WALL_S:
+            break
+    budget.check(f"sweep: {n} configurations x {spec.trials} trials",
+                 budget.Estimate(peak * max(1, min(workers, n)), total.seconds),
+                 "split the sweep, or use fewer trials or shorter runs")
 
 
 # ---------------------------------------------------------------------------- the files
@@ -458,21 +573,16 @@ class ResultStore:
             return
         line = json.dumps({"point": point, "rows": [_jsonable(r) for r in rows]},
                           allow_nan=False) + "\n"
-        with open(self.log, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
-            os.fsync(f.fileno())
+        _append_durably(self.log, line.encode("utf-8"))
         self.rows[point] = rows
         if time.monotonic() - self._csv_at >= self.CSV_EVERY_S:
             self.write_table()
 
     def log_timing(self, point: int, worker: str, attempts: int, wall_s: float) -> None:
         path = self.out / "timing.csv"
-        new = not path.exists()
-        with open(path, "a", encoding="utf-8", newline="") as f:
-            if new:
-                f.write("point,worker,attempts,wall_s\n")
-            f.write(f"{point},{worker},{attempts},{wall_s:.4f}\n")
+        head = "" if path.exists() else "point,worker,attempts,wall_s\n"
+        _append_durably(path, f"{head}{point},{worker},{attempts},{wall_s:.4f}\n".encode(),
+                        sync=False)
 
     def table(self) -> tuple[list[str], list[dict[str, Any]]]:
         """Columns and rows of the results table, sorted by point and trial."""
@@ -511,6 +621,26 @@ class ResultStore:
         cols = ["point", *params, "status", "trials", "failed", "reason",
                 *[f"{m}.{s}" for m in metrics for s in ("mean", "std")]]
         return write_text_atomic(self.out / "summary.csv", _csv_text(cols, out_rows))
+
+
+def _append_durably(path: Path, data: bytes, sync: bool = True) -> None:
+    """Append ``data`` to ``path`` in one write (fsync'ed if ``sync``); a write that fails
+    (a full disk) cuts the file back to its old length, so the log never keeps a partial
+    line, and raises one OutputError naming the file."""
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    size = os.fstat(fd).st_size
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        if sync:
+            os.fsync(fd)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, size)
+        raise output_error(path, exc) from exc
+    finally:
+        os.close(fd)
 
 
 def _csv_text(columns: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:

@@ -11,8 +11,14 @@ out at a time, so only the jobs that were running count an attempt.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -24,9 +30,53 @@ from locoadapt.parallel.worker import Worker
 _WORKER: Worker | None = None
 
 
-def _init_worker(threads: int) -> None:
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a process gets when its parent dies (Linux)."""
+PARENT_POLL_S = 1.0
+"""How often a worker checks that its parent still lives (where prctl is not there)."""
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this worker process end when the sweep's process ends, however it ends (even
+    by SIGKILL, which runs no cleanup): on Linux the kernel sends SIGKILL at the parent's
+    death (``PR_SET_PDEATHSIG``); everywhere a daemon thread also watches the parent's
+    PID and exits when this process is re-parented. Ctrl-C at the terminal reaches the
+    whole process group: the workers ignore it and let the sweep's process stop them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:          # the parent died before the prctl
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="locoadapt-parent-watch", daemon=True).start()
+
+
+def _init_worker(threads: int, parent_pid: int | None = None) -> None:
     global _WORKER
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
     _WORKER = Worker(threads=threads)
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGKILL every worker process of ``pool`` (a sweep that is stopped does not wait for
+    the configurations they were running; those run again on ``--resume``)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            proc.kill()
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, ValueError, AttributeError, AssertionError):
+            proc.join(timeout=5)
 
 
 def _run(fn: Callable[[Any, int], Any], job: Any) -> tuple[Any, float, str]:
@@ -71,8 +121,9 @@ class LocalBackend:
         todo = list(range(len(jobs)))[::-1]          # pop() takes the next in order
         attempts = [0] * len(jobs)
         ctx = multiprocessing.get_context("spawn")
+        initargs = (threads, os.getpid())
         pool = ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker,
-                                   initargs=(threads,))
+                                   initargs=initargs)
         running: dict[Future, int] = {}
 
         def lost(i: int) -> Outcome | None:
@@ -118,7 +169,10 @@ class LocalBackend:
                     running.clear()
                     pool.shutdown(wait=True, cancel_futures=True)
                     pool = ProcessPoolExecutor(n_workers, mp_context=ctx,
-                                               initializer=_init_worker, initargs=(threads,))
+                                               initializer=_init_worker, initargs=initargs)
+        except BaseException:       # Ctrl-C, SIGTERM, SIGHUP, the caller stopped iterating
+            _kill_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=not running, cancel_futures=True)
 

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from locoadapt.errors import UserError
+from locoadapt.errors import OutputError, UserError, output_error
 from locoadapt.io import atomic_path
 
 if TYPE_CHECKING:
@@ -229,8 +229,12 @@ class VideoWriter:
             writer, self._writer = self._writer, None
             try:
                 writer.close()
-            except BaseException:
+                if keep and self._partial is not None:
+                    _check_video_file(self._partial, self.path)
+            except BaseException as exc:
                 keep = False            # an unfinished file is removed below
+                if isinstance(exc, OSError):
+                    raise output_error(self.path, exc) from exc
                 raise
             finally:
                 self._finish_files(keep)
@@ -287,7 +291,11 @@ class VideoWriter:
         """Render now and append the frame to the file."""
         if self._writer is None:
             raise RuntimeError("VideoWriter is not open (use it as a context manager)")
-        self._writer.append_data(self.render())
+        try:
+            self._writer.append_data(self.render())
+        except OSError as exc:          # the encoder's pipe: ffmpeg died (a full disk)
+            raise OutputError(f"cannot write {self.path} (the video encoder stopped: "
+                              f"{str(exc).splitlines()[0] if str(exc) else exc})") from exc
         self.frames += 1
         if self._bar is not None:
             self._bar.update(self._task, advance=1)
@@ -300,6 +308,35 @@ class VideoWriter:
         self._bar = Progress(transient=True)
         self._task = self._bar.add_task(f"rendering {self.path.name}", total=self.total_frames)
         self._bar.start()
+
+
+def _check_video_file(tmp: Path, path: Path) -> None:
+    """The encoder's file must be a complete MP4: its top-level boxes tile the file and
+    include the ``moov`` index (written last: ffmpeg that fails to write its trailer, on
+    a full disk, leaves a file without one and exits without an error imageio reports),
+    and it must reach the disk (fsync). OutputError otherwise."""
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+        size = os.fstat(fd).st_size
+        pos, boxes = 0, set()
+        while pos + 8 <= size:
+            head = os.pread(fd, 16, pos)
+            n, kind = int.from_bytes(head[:4], "big"), head[4:8]
+            if n == 1 and len(head) == 16:
+                n = int.from_bytes(head[8:16], "big")
+            elif n == 0:
+                n = size - pos
+            if n < 8:
+                break
+            boxes.add(kind)
+            pos += n
+    finally:
+        os.close(fd)
+    if pos != size or b"moov" not in boxes or b"ftyp" not in boxes:
+        raise OutputError(f"cannot write {path} (the video encoder did not finish the file: "
+                          f"{size} bytes, {'no' if b'moov' not in boxes else 'a cut'} MP4 "
+                          "index; is the disk full?)")
 
 
 def render_frame(
