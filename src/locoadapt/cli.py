@@ -504,6 +504,10 @@ def _weights(spec: str | None, option: str = "--weights", modules: tuple = ()):
 
     if spec == "":
         raise UserError(f"{option}: expected a weights file or folder, got an empty path")
+    if spec is not None:
+        from locoadapt.paths import check_name_lengths
+
+        check_name_lengths(spec, option)
     with _reading(option):
         ws = load_shipped() if spec is None else load_weights(spec)
     missing = [m.name for m in modules if m.name not in ws.modules]

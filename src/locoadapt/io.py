@@ -190,6 +190,12 @@ def read_input(path: PathLike, what: str, max_bytes: int | None = None) -> bytes
     label = f"{what} file {path}"
     if str(path) in ("", "."):
         raise UserError(f"{what} file: expected a file name, got an empty path")
+    try:                    # a socket cannot be opened at all: say what it is
+        mode = os.stat(path).st_mode
+    except OSError:
+        mode = stat.S_IFREG
+    if not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+        raise UserError(f"{label} is {file_kind(mode)}, expected a regular file")
     flags = os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0) | getattr(
         os, "O_NOCTTY", 0)
     try:

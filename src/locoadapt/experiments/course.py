@@ -200,7 +200,6 @@ def trial_metrics(run: CourseRun, robot: RobotSpec) -> dict[str, dict[str, np.nd
     n = run.config.trials
     rate = robot.control_rate_hz
     k0 = int(round(robot.metrics_start_s * rate))
-    phase_of_section = np.array([layout.phases.index(z.phase) for z in layout.sections])
     rows: list[dict[str, dict[str, float]] | None] = []
     for i in range(n):
         end = int(run.end_tick[i])
@@ -209,9 +208,15 @@ def trial_metrics(run: CourseRun, robot: RobotSpec) -> dict[str, dict[str, np.nd
             continue
         w = rec.window(k0, max(end, k0 + 2), sims=i)
         row = {COURSE: _phase_metrics(w, robot)}
-        phase = phase_of_section[w["section"][0]]
-        for p, name in enumerate(layout.phases):
-            mask = phase == p
+        # a phase's samples are those inside its sections (behind the start line counts as
+        # the start): a section the robot never reached, or a gap between sections, gets
+        # no samples, so its metrics are null (with the reason), not another section's
+        prog = np.maximum(w["progress_m"][0], 0.0)
+        for name in layout.phases:
+            mask = np.zeros(prog.shape, dtype=bool)
+            for z in layout.sections:
+                if z.phase == name:
+                    mask |= (prog >= z.start_m) & (prog < z.end_m)
             row[name] = (_phase_metrics({k: v[:, mask] for k, v in w.items()}, robot)
                          if mask.sum() >= 2 else {})
         whole = rec.window(0, end, sims=i)
@@ -221,11 +226,26 @@ def trial_metrics(run: CourseRun, robot: RobotSpec) -> dict[str, dict[str, np.nd
                                                             "risers")})
         rows.append(row)
     out: dict[str, dict[str, np.ndarray]] = {}
+    # a phase no trial has samples of (every trial shorter than the metrics window, or
+    # none reached it) still lists every metric, null with its reason, never an empty {}
+    phase_keys = next((list(r[p]) for r in rows if r is not None for p in layout.phases
+                       if r[p]), None)
+    if phase_keys is None and rec.n_recorded >= 2:
+        phase_keys = list(_phase_metrics(rec.window(0, 2, sims=0), robot))
     for p in (COURSE, *layout.phases):
-        keys = next((list(r[p]) for r in rows if r is not None and r[p]), [])
+        keys = next((list(r[p]) for r in rows if r is not None and r[p]), None)
+        if keys is None:
+            keys = list(phase_keys or [])
+            if p == COURSE and keys:
+                keys += list(_COURSE_ONLY_KEYS)
         out[p] = {k: np.array([np.nan if r is None else r[p].get(k, np.nan) for r in rows])
                   for k in keys}
     return out
+
+
+_COURSE_ONLY_KEYS = ("stuck_rate", "stuck_risers", "risers", "completed", "time_to_finish_s",
+                    "frequency_straight_hz", "rise_time_s")
+"""The trial-level metrics :func:`_course_only` adds to the whole course's."""
 
 
 def trial_status(run: CourseRun, i: int) -> dict[str, Any]:

@@ -193,8 +193,8 @@ def _check_value(param: Param, value: Any, source: str, where: str) -> Any:
         ok = isinstance(value, bool)
         what = "true or false"
     elif param.type is int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
-        what = "an integer"
+        ok = isinstance(value, int) and not isinstance(value, bool) and _finite(value)
+        what = "an integer within the range of a float"
     elif param.type is float:
         ok = (isinstance(value, int | float) and not isinstance(value, bool)
               and _finite(value))
