@@ -21,6 +21,7 @@ import contextlib
 import copy
 import gc
 import os
+import shutil
 import sys
 import tempfile
 import warnings
@@ -208,6 +209,7 @@ class VideoWriter:
             self._writer = imageio.get_writer(
                 str(self._partial), format="FFMPEG", mode="I", fps=self.fps, codec="libx264",
                 pixelformat="yuv420p", macro_block_size=1, quality=7,
+                ffmpeg_log_level="quiet",   # its failures become one OutputError line
             )
         except BaseException:
             self.abort()
@@ -294,8 +296,8 @@ class VideoWriter:
         try:
             self._writer.append_data(self.render())
         except OSError as exc:          # the encoder's pipe: ffmpeg died (a full disk)
-            raise OutputError(f"cannot write {self.path} (the video encoder stopped: "
-                              f"{str(exc).splitlines()[0] if str(exc) else exc})") from exc
+            raise OutputError(f"cannot write {self.path} (the video encoder stopped"
+                              f"{_disk_hint(self.path)})") from exc
         self.frames += 1
         if self._bar is not None:
             self._bar.update(self._task, advance=1)
@@ -336,7 +338,16 @@ def _check_video_file(tmp: Path, path: Path) -> None:
     if pos != size or b"moov" not in boxes or b"ftyp" not in boxes:
         raise OutputError(f"cannot write {path} (the video encoder did not finish the file: "
                           f"{size} bytes, {'no' if b'moov' not in boxes else 'a cut'} MP4 "
-                          "index; is the disk full?)")
+                          f"index{_disk_hint(path)})")
+
+
+def _disk_hint(path: Path) -> str:
+    """``: No space left on device`` where the file's disk is (nearly) full."""
+    try:
+        free = shutil.disk_usage(Path(path).parent).free
+    except OSError:
+        return ""
+    return ": No space left on device" if free < (1 << 20) else ""
 
 
 def render_frame(
