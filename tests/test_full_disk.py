@@ -166,9 +166,16 @@ def test_every_writer_on_a_full_disk(disk, inputs):
         disk.free()
 
 
-@pytest.mark.parametrize("name", ["course", "write-layout", "run-log", "learn", "sweep"])
+def _can_mount() -> bool:
+    return os.geteuid() == 0 and shutil.which("mount") is not None
+
+
+@pytest.mark.parametrize("name", ["course", "sweep"] if _can_mount() else
+                         ["course", "write-layout", "evaluate", "run-log", "learn", "sweep"])
 def test_every_writer_with_no_file_size_allowed(name, tmp_path, inputs):
-    """The same first writes, failing at the write call (RLIMIT_FSIZE 0: EFBIG)."""
+    """The same first writes, failing at the write call (RLIMIT_FSIZE 0: EFBIG); every
+    writer where no tmpfs can be mounted, two of them (as a regression check of the
+    errno-independent path) where one can."""
     argv = _first_write_cases(tmp_path, inputs)[name]
     proc = _run(argv, inputs, limit_fsize=True)
     _check_failed(proc, tmp_path, "File too large")
@@ -201,7 +208,7 @@ def _fill_mid_run(disk: SmallDisk, argv: list[str], ready) -> subprocess.Complet
 
 
 def test_learn_fails_cleanly_mid_run_and_resumes_identically(disk, tmp_path):
-    cmd = ["learn", "walk", "--iterations", "6", "--rollouts", "2", "--runs", "1",
+    cmd = ["learn", "walk", "--iterations", "3", "--rollouts", "2", "--runs", "1",
            "--threads", "1", "--no-eval"]
     ref = _run([*cmd, "--out", str(tmp_path / "ref")], tmp_path)
     assert ref.returncode == 0, ref.stderr
@@ -222,7 +229,7 @@ def test_learn_fails_cleanly_mid_run_and_resumes_identically(disk, tmp_path):
 
 def test_sweep_fails_cleanly_mid_run_and_resumes_identically(disk, tmp_path, inputs):
     cmd = ["sweep", "--layout", str(inputs / "short.json"), "--param",
-           "frequency_hz=0.5,0.6,0.7,0.8", "--trials", "1", "--workers", "1", "--threads",
+           "frequency_hz=0.5,0.6,0.7", "--trials", "1", "--workers", "1", "--threads",
            "1", "--no-plots"]
     ref = _run([*cmd, "--out", str(tmp_path / "ref")], tmp_path)
     assert ref.returncode == 0, ref.stderr

@@ -27,7 +27,10 @@ started is shut down by :meth:`RayBackend.close`; one it connected to is left ru
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
 import uuid
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
@@ -71,11 +74,53 @@ def _check_reachable(address: str) -> None:
     if not sep or not port.isdigit():
         raise UserError(f"--ray {address}: expected auto or HOST:PORT (e.g. HEAD:6379)")
     try:
-        socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
-                                 timeout=CONNECT_TIMEOUT_S).close()
+        conn = socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
+                                        timeout=CONNECT_TIMEOUT_S)
     except OSError as err:
         raise UserError(f"--ray {address}: no Ray head answers there ({err.strerror or err}); "
                         f"start one with ray start --head") from None
+    try:
+        # a Ray head's GCS is a gRPC server: HTTP/2, which answers a client's connection
+        # preface with its SETTINGS frame at once; anything else there (another service,
+        # a port that accepts and says nothing) would keep ray.init retrying for minutes
+        conn.settimeout(CONNECT_TIMEOUT_S)
+        conn.sendall(_HTTP2_PREFACE + _HTTP2_EMPTY_SETTINGS)
+        head = b""
+        while len(head) < 9:
+            chunk = conn.recv(9 - len(head))
+            if not chunk:
+                break
+            head += chunk
+    except OSError:
+        head = b""
+    finally:
+        conn.close()
+    if len(head) < 9 or head[3] != _HTTP2_SETTINGS:
+        raise UserError(f"--ray {address}: something answers there, but not a Ray head (no "
+                        f"gRPC reply within {CONNECT_TIMEOUT_S:g} s); the head's address is "
+                        "the one ray start --head prints")
+
+
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
+_HTTP2_EMPTY_SETTINGS = b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+_HTTP2_SETTINGS = 0x04
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Ray's own logging (Python and its C++ core, which writes to file descriptor 2) is
+    silenced while it connects: a failure is the project's one line, not 20 of Ray's."""
+    for name in ("ray", "ray._private", "ray.worker"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _one_line(err: BaseException) -> str:
@@ -102,8 +147,9 @@ class RayBackend:
         if not ray.is_initialized():
             _check_reachable(address)
             try:
-                ray.init(address=None if address == "auto" else address,
-                         logging_level=logging.WARNING, log_to_driver=False)
+                with _quiet_stderr():
+                    ray.init(address=None if address == "auto" else address,
+                             logging_level=logging.ERROR, log_to_driver=False)
             except (ConnectionError, ValueError, RuntimeError) as err:
                 raise UserError(f"--ray {address}: cannot connect ({_one_line(err)}); a "
                                 f"cluster with token authentication also needs "
