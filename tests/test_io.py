@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import errno
+import json
 import os
+import re
+import signal
+import socket
 
 import pytest
 
 from locoadapt import io
-from locoadapt.errors import UserError
+from locoadapt.errors import OutputError, UserError
 from locoadapt.learn import checkpoint as ck
 
 
@@ -88,3 +93,96 @@ def test_load_json_folder_and_deep_nesting(tmp_path):
     deep.write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(UserError, match="deep.json"):
         io.load_json(deep, what="weights")
+
+
+# --- round 2 (issue 22): hostile input files, failing writes, signals --------------------
+
+def test_read_input_refuses_what_is_not_a_regular_file(tmp_path):
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)                      # no writer: reading it would block forever
+    with pytest.raises(UserError, match="is a FIFO"):
+        io.load_json(fifo, what="weights")
+    with pytest.raises(UserError, match="is a character device"):
+        io.load_json("/dev/zero", what="weights")
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(tmp_path / "s.json"))
+    sock.close()
+    with pytest.raises(UserError, match="is a socket"):
+        io.read_input(tmp_path / "s.json", "sweep")
+
+
+def test_read_input_size_cap_per_format(tmp_path):
+    p = tmp_path / "big.json"
+    p.write_text('{"a": "' + "x" * 5000 + '"}')
+    assert io.read_input(p, "weights")
+    with pytest.raises(UserError, match="more than the 4 kB a layout file may have"):
+        io.read_input(p, "layout", max_bytes=4096)
+    assert io.MAX_INPUT_BYTES["course layout"] == 4 << 20
+
+
+@pytest.mark.parametrize(("text", "field"), [
+    ('{"a": 1, "a": 2}', "'a'"),
+    ('{"a": {"b": [1, {"c": 1, "c": 1}]}}', "'a.b[1].c'"),
+    ('{"x": [{"y": 1}, {"z": 1, "z": 2}]}', "'x[1].z'"),
+])
+def test_duplicate_keys_are_refused_naming_the_field(tmp_path, text, field):
+    p = tmp_path / "d.json"
+    p.write_text(text)
+    with pytest.raises(UserError, match=re.escape(f"field {field}: given twice")):
+        io.load_json(p, what="weights")
+
+
+@pytest.mark.parametrize(("value", "field"), [
+    ("1" + "0" * 400, "'a'"), ("-" + "9" * 309, "'a'"), ("1e999", "'a'"),
+])
+def test_numbers_beyond_float_range_are_refused(tmp_path, value, field):
+    p = tmp_path / "n.json"
+    p.write_text(f'{{"a": {value}, "b": 1e308}}')
+    with pytest.raises(UserError, match=f"field {field}: expected a number within the range"):
+        io.load_json(p, what="weights")
+    p.write_text('{"b": 1e308, "c": ' + "9" * 300 + "}")
+    assert io.load_json(p, what="weights")["b"] == 1e308
+
+
+def test_a_write_that_fails_removes_its_temporary_file(tmp_path, monkeypatch):
+    def enospc(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(io.os, "fsync", enospc)
+    with pytest.raises(OutputError, match=r"cannot write .*x.json \(No space left on device\)"):
+        io.save_json_atomic(tmp_path / "x.json", {"a": 1})
+    monkeypatch.undo()
+    assert os.listdir(tmp_path) == []
+
+
+def test_lock_file_is_never_followed(tmp_path):
+    from locoadapt.paths import LOCK_NAME, OutputLock
+
+    target = tmp_path / "precious.txt"
+    target.write_text("keep\n")
+    for link_to in (target, tmp_path / "created-by-link"):
+        out = tmp_path / f"out-{link_to.name}"
+        out.mkdir()
+        (out / LOCK_NAME).symlink_to(link_to)
+        with pytest.raises(UserError, match="symbolic link"):
+            OutputLock(out).acquire()
+        assert (out / LOCK_NAME).is_symlink()
+    assert target.read_text() == "keep\n" and not (tmp_path / "created-by-link").exists()
+
+
+def test_sigterm_is_held_back_while_outputs_are_written(tmp_path):
+    from locoadapt import signals
+
+    signals.install()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with io.deferred_interrupts():
+                os.kill(os.getpid(), signal.SIGTERM)
+                io.save_json_atomic(tmp_path / "a.json", {"a": 1})
+                io.save_json_atomic(tmp_path / "b.json", {"b": 2})
+        assert json.loads((tmp_path / "b.json").read_text()) == {"b": 2}
+        assert signals.received() == signal.SIGTERM and signals.exit_status() == 143
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
