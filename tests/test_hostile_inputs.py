@@ -144,6 +144,8 @@ def _make_inputs(d: Path) -> None:
     os.mkfifo(d / "lock-fifo" / ".locoadapt.lock")
     (d / "lock-dir" / ".locoadapt.lock").mkdir()
     (d / "sweep-done").mkdir()
+    (d / "locked").mkdir()                  # held by the test's own OutputLock
+    (d / "locked" / "results.json").write_text("{}")
 
 
 def _cases() -> list[Case]:
@@ -386,6 +388,11 @@ def _cases() -> list[Case]:
           "not found"),
         C("physics-study", "lock-link", f"physics-study {i}/lock-link --report-only",
           "not found"),
+        C("physics-study", "locked", f"physics-study {i}/locked --quick", "another locoadapt run"),
+        C("physics-study", "locked-report-only", f"physics-study {i}/locked --report-only",
+          "another locoadapt run"),
+        C("lock-link", "course-locked", f"course --trials 1 --out {i}/locked",
+          "another locoadapt run"),
     ]
     return cases
 
@@ -411,8 +418,11 @@ def _snapshot(path: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
+    from locoadapt.paths import OutputLock
+
     inputs = tmp_path_factory.mktemp("hostile-inputs")
     _make_inputs(inputs)
+    lock = OutputLock(inputs / "locked").acquire()   # another live run's folder
     before = _snapshot(inputs)
     work = tmp_path_factory.mktemp("hostile-work")
     runs = tmp_path_factory.mktemp("hostile-runs")
@@ -431,7 +441,9 @@ def results(tmp_path_factory):
     res = json.loads((runs / "results.json").read_text())
     left = {case.id: sorted(str(p.relative_to(work / case.id))
                             for p in (work / case.id).rglob("*")) for case in CASES}
-    return res, left, _snapshot(inputs), before, inputs
+    after = _snapshot(inputs)
+    lock.release()
+    return res, left, after, before, inputs
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])

@@ -173,6 +173,7 @@ def test_lock_file_is_never_followed(tmp_path):
 def test_sigterm_is_held_back_while_outputs_are_written(tmp_path):
     from locoadapt import signals
 
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)    # as an earlier in-process run leaves it
     signals.install()
     try:
         with pytest.raises(KeyboardInterrupt):

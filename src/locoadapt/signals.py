@@ -24,6 +24,10 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
 """The signals handled like Ctrl-C."""
 
 _received: list[int] = []
+_IGNORED_AT_START = frozenset(s for s in STOP_SIGNALS if s != signal.SIGINT
+                              and signal.getsignal(s) is signal.SIG_IGN)
+"""Stop signals this process was started with ignored (``nohup``: SIGHUP): they stay
+ignored. (Not the ones :func:`ignore_further` ignored, in an earlier in-process run.)"""
 
 
 def name(signum: int) -> str:
@@ -70,9 +74,8 @@ def install() -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:
-        if signal.getsignal(s) is signal.SIG_IGN and s != signal.SIGINT:
-            continue
-        signal.signal(s, _raise)
+        if s not in _IGNORED_AT_START:
+            signal.signal(s, _raise)
 
 
 def ignore_further() -> None:
