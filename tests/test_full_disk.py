@@ -22,6 +22,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -158,9 +159,12 @@ def test_every_writer_on_a_full_disk(disk, inputs):
     w.mkdir()
     disk.fill()
     try:
-        for name, argv in _first_write_cases(w, inputs).items():
-            proc = _run(argv, inputs)
-            assert proc.returncode == 1, name
+        cases = _first_write_cases(w, inputs)
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            procs = dict(zip(cases, pool.map(lambda argv: _run(argv, inputs),
+                                             cases.values()), strict=True))
+        for name, proc in procs.items():
+            assert proc.returncode == 1, (name, proc.stderr[-1000:])
             _check_failed(proc, w, "No space left on device")
     finally:
         disk.free()

@@ -75,7 +75,12 @@ import numpy as np
 from locoadapt.control.controller import ControllerConfig  # noqa: E402
 from locoadapt.control.cpg import hz_to_phi  # noqa: E402
 from locoadapt.episode import make_controller, run_episode  # noqa: E402
-from locoadapt.io import load_json, save_figure, write_text_atomic  # noqa: E402
+from locoadapt.io import (  # noqa: E402
+    deferred_interrupts,
+    load_json,
+    save_figure,
+    write_text_atomic,
+)
 from locoadapt.learn.weights import load_shipped  # noqa: E402
 from locoadapt.metrics import SLIP_SPEED_MPS as _SLIP_SPEED_MPS  # noqa: E402
 from locoadapt.metrics import WORST as _WORST  # noqa: E402
@@ -1084,10 +1089,13 @@ def finalize(res: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_outputs(out_dir: Path, res: dict[str, Any]) -> None:
+    """results.json, results.md and the plot, each atomically; Ctrl-C, SIGTERM and SIGHUP
+    wait until all three are written."""
     finalize(res)
-    write_text_atomic(out_dir / "results.json", json.dumps(res, indent=1, default=_json))
-    write_markdown(out_dir / "results.md", res)
-    write_plot(out_dir / "speedup_vs_fidelity.png", res)
+    with deferred_interrupts():
+        write_text_atomic(out_dir / "results.json", json.dumps(res, indent=1, default=_json))
+        write_markdown(out_dir / "results.md", res)
+        write_plot(out_dir / "speedup_vs_fidelity.png", res)
 
 
 def _json(o):
