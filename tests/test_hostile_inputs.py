@@ -178,6 +178,14 @@ def _cases() -> list[Case]:
           "FIFO"),
         C("not-a-file", "run-weights-fifo", f"run --weights {i}/fifo.json --seconds 3",
           "FIFO"),
+        C("not-a-file", "calibration-fifo", f"run --backend dynamixel --port /dev/null "
+          f"--calibration {i}/fifo.json --seconds 3", "FIFO"),
+        C("not-a-file", "calibration-dev-zero", "run --backend dynamixel --port /dev/null "
+          "--calibration /dev/zero --seconds 3", "character device"),
+        C("not-a-file", "calibration-socket", f"run --backend dynamixel --port /dev/null "
+          f"--calibration {i}/sock.json --seconds 3", "socket"),
+        C("long-name", "calibration", ["run", "--backend", "dynamixel", "--port", "/dev/null",
+                                       "--calibration", f"{{work}}/{LONG}.json"], "255"),
         C("not-a-file", "weights-dir-without-weights", f"evaluate walk --weights "
           f"{i}/empty-dir", "not found"),
     ]
@@ -273,10 +281,10 @@ def _cases() -> list[Case]:
           "255"),
         C("long-name", "log", ["run", "--log", f"{{work}}/{LONG}.csv"], "255"),
         C("long-name", "layout-input", ["course", "--layout", f"{{work}}/{LONG}.json"],
-          "name too long"),
+          "255"),
         C("long-name", "weights-input", ["evaluate", "walk", "--weights",
                                          f"{{work}}/{LONG}.json"], "255"),
-        C("long-name", "sweep-file-input", ["sweep", f"{{work}}/{LONG}.json"], "name too long"),
+        C("long-name", "sweep-file-input", ["sweep", f"{{work}}/{LONG}.json"], "255"),
     ]
     # devices and FIFOs as outputs
     cases += [

@@ -346,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
             parser = build_parser()     # their import: held back until they are loaded
         args = parser.parse_args(argv)
         _refuse_ignored_options(parser, args, sys.argv[1:] if argv is None else argv)
+        _check_input_files(args)
         _quiet_mujoco()
         return COMMANDS[args.command](args)
     except UserError as err:
@@ -568,6 +569,35 @@ _IGNORED = (
 )
 """The one table of options refused because they would be ignored (see
 :func:`_refuse_ignored_options`)."""
+
+
+_INPUT_FILE_OPTIONS = {"layout": "--layout", "calibration": "--calibration",
+                       "weights": "--weights", "base": "--base", "file": "FILE"}
+"""The options that name an input file (or, for weights, a folder)."""
+
+
+def _check_input_files(args: argparse.Namespace) -> None:
+    """Every input file option names a regular file (weights: or a folder), before any
+    command reads it: a FIFO would block the read forever, a device never end it (each
+    format's reader also reads through :func:`locoadapt.io.read_input`; this covers the
+    readers outside it, e.g. the calibration's)."""
+    from locoadapt.io import file_kind
+    from locoadapt.paths import check_name_lengths
+
+    for dest, option in _INPUT_FILE_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if not isinstance(value, str | Path) or str(value) == "":
+            continue
+        check_name_lengths(value, option)
+        try:
+            mode = os.stat(value).st_mode
+        except OSError:
+            continue                    # missing: the reader's own "not found" line
+        kind = file_kind(mode)
+        if kind == "a folder" and dest in ("weights", "base"):
+            continue
+        if kind not in ("a regular file", "a folder"):
+            raise UserError(f"{option} {value}: is {kind}, expected a regular file")
 
 
 def _given_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
