@@ -75,7 +75,12 @@ import numpy as np
 from locoadapt.control.controller import ControllerConfig  # noqa: E402
 from locoadapt.control.cpg import hz_to_phi  # noqa: E402
 from locoadapt.episode import make_controller, run_episode  # noqa: E402
-from locoadapt.io import load_json, save_figure, write_text_atomic  # noqa: E402
+from locoadapt.io import (  # noqa: E402
+    deferred_interrupts,
+    load_json,
+    save_figure,
+    write_text_atomic,
+)
 from locoadapt.learn.weights import load_shipped  # noqa: E402
 from locoadapt.metrics import SLIP_SPEED_MPS as _SLIP_SPEED_MPS  # noqa: E402
 from locoadapt.metrics import WORST as _WORST  # noqa: E402
@@ -959,13 +964,12 @@ def run_study(out_dir: Path, quick: bool = False, tolerance: float = 0.05,
     load_start = [round(x, 2) for x in os.getloadavg()]
     out_dir.mkdir(parents=True, exist_ok=True)
     sz = QUICK if quick else Sizes()
-    log_f = (out_dir / "log.txt").open("w")
+    log_lines: list[str] = []     # log.txt is written with the results (complete or absent)
 
     def log(msg: str) -> None:
         line = f"[{time.perf_counter() - t_start:7.1f} s] {msg}"
         print(line, flush=True)
-        log_f.write(line + "\n")
-        log_f.flush()
+        log_lines.append(line + "\n")
 
     weights = api_weights()
     study = study_settings(quick)
@@ -1033,7 +1037,7 @@ def run_study(out_dir: Path, quick: bool = False, tolerance: float = 0.05,
         f"(loop x{res['recommendation']['loop_ratio']:.2f}); noise-aware: "
         f"{res['recommendation_noise_aware']['name']}; slippage not judged: "
         f"{res['recommendation_no_slippage']['name']}; wall {res['wall_s']:.0f} s")
-    log_f.close()
+    write_text_atomic(out_dir / "log.txt", "".join(log_lines))
     return res
 
 
@@ -1085,10 +1089,13 @@ def finalize(res: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_outputs(out_dir: Path, res: dict[str, Any]) -> None:
+    """results.json, results.md and the plot, each atomically; Ctrl-C, SIGTERM and SIGHUP
+    wait until all three are written."""
     finalize(res)
-    write_text_atomic(out_dir / "results.json", json.dumps(res, indent=1, default=_json))
-    write_markdown(out_dir / "results.md", res)
-    write_plot(out_dir / "speedup_vs_fidelity.png", res)
+    with deferred_interrupts():
+        write_text_atomic(out_dir / "results.json", json.dumps(res, indent=1, default=_json))
+        write_markdown(out_dir / "results.md", res)
+        write_plot(out_dir / "speedup_vs_fidelity.png", res)
 
 
 def _json(o):
