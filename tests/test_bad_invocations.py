@@ -17,6 +17,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -338,11 +339,41 @@ NO_GL = {**{k: v for k, v in ENV.items() if k not in ("DISPLAY", "WAYLAND_DISPLA
          "MUJOCO_GL": "glx"}
 
 
-def _run(argv: list[str], cwd: Path, timeout: float = 60,
-         no_gl: bool = False) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "locoadapt.cli", *argv], cwd=cwd,
-                          env=NO_GL if no_gl else ENV, capture_output=True, text=True,
-                          timeout=timeout)
+FAILSAFE_S = 600.0
+"""A bad invocation is refused in 1-3 s on an idle machine; this only stops a hang."""
+
+
+def _run(argv: list[str], cwd: Path, timeout: float = FAILSAFE_S,
+         no_gl: bool = False) -> tuple[subprocess.CompletedProcess, float]:
+    """The invocation's result and the CPU seconds its process used (user + system, from
+    its own rusage: unlike wall time, not stretched by other work on the machine)."""
+    proc = subprocess.Popen([sys.executable, "-m", "locoadapt.cli", *argv], cwd=cwd,
+                            env=NO_GL if no_gl else ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    out: dict[str, str] = {}
+    readers = [threading.Thread(target=lambda k=k, f=f: out.__setitem__(k, f.read()))
+               for k, f in (("stdout", proc.stdout), ("stderr", proc.stderr))]
+    for r in readers:
+        r.start()
+    deadline = time.monotonic() + timeout
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.monotonic() > deadline:
+            proc.kill()
+            pid, status, usage = os.wait4(proc.pid, 0)
+            out["stderr"] = f"(killed: no exit within the {timeout:.0f} s failsafe)"
+            break
+        time.sleep(0.02)
+    for r in readers:
+        r.join()
+    proc.stdout.close()
+    proc.stderr.close()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    done = subprocess.CompletedProcess(proc.args, proc.returncode, out.get("stdout", ""),
+                                       out.get("stderr", ""))
+    return done, usage.ru_utime + usage.ru_stime
 
 
 def _tree(path: Path) -> set[str]:
@@ -359,11 +390,11 @@ def results(inputs, tmp_path_factory):
         cwd = work / case.id
         cwd.mkdir()
         argv = [a.replace("{inputs}", str(inputs)) for a in case.argv]
-        t0 = time.perf_counter()
-        proc = _run(argv, cwd, no_gl=case.no_gl)
-        return case.id, (proc, _tree(cwd), time.perf_counter() - t0)
+        proc, cpu_s = _run(argv, cwd, no_gl=case.no_gl)
+        return case.id, (proc, _tree(cwd), cpu_s)
 
-    with ThreadPoolExecutor(max_workers=4) as pool:
+    # one case per core: each is a whole CLI process importing MuJoCo and numpy
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         out = dict(pool.map(one, CASES))
     slow = sorted(((v[2], k) for k, v in out.items()), reverse=True)[:8]
     print("slowest:", ", ".join(f"{k} {t:.1f}s" for t, k in slow))
@@ -380,7 +411,7 @@ def test_bad_invocation(case, results):
     assert len(err.splitlines()) == 1, err
     assert case.needle in err, err
     assert not left, f"left behind: {sorted(left)}"
-    assert seconds < 30
+    assert seconds < 30     # CPU seconds: refused before any simulation (1-3 s idle)
 
 
 def test_inputs_untouched(results):
