@@ -148,6 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the trials")
     rp.add_argument("--out", type=Path, default=Path("runs/reproduce"))
     rp.add_argument("--threads", type=_non_negative_int, default=0)
+    rp.add_argument("--trials", type=_positive_int, default=None,
+                    help="course trials per controller (default 10, --quick 2)")
+    rp.add_argument("--sensitivity", action="store_true",
+                    help="also rerun the claim table with the model's uncertain constants "
+                         "changed (7 variants, ~30 min on 2 cores): the robustness column")
+    rp.add_argument("--update-readme", type=_file_path, default=None, metavar="README",
+                    help="only render OUT/claims.json into README's claim table (no run)")
 
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
     vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
@@ -690,10 +697,29 @@ def _reproduce(args: argparse.Namespace) -> int:
     from locoadapt.experiments.reproduce import ReproduceConfig, reproduce
     from locoadapt.sim.randomize import VARIATIONS
 
+    if args.update_readme is not None:
+        from locoadapt.experiments.reproduce import update_readme
+
+        if not args.update_readme.is_file():
+            raise UserError(f"--update-readme {args.update_readme}: not a file (expected the "
+                            f"README with the claim table's markers)")
+        written = update_readme(args.out / "claims.json", args.update_readme)
+        print(f"claim table written to {written}")
+        return 0
+    from locoadapt.experiments.reproduce import SENSITIVITY_VARIANTS, quick_course
+    from locoadapt.tasks.course import default_course
+
+    trials = args.trials or (2 if args.quick else 10)
+    layout = quick_course() if args.quick else default_course()
+    runs = 4 * (1 + (len(SENSITIVITY_VARIANTS) if args.sensitivity else 0))
+    _check_sim_budget(f"--trials {trials}", trials, layout.max_time_s,
+                      budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs, kept=4,
+                      hint="four controllers per run")
     with _locked(args.out):
         path = reproduce(ReproduceConfig(out=args.out, quick=args.quick, learn=args.learn,
                                          variation=VARIATIONS[args.variation], seed=args.seed,
-                                         threads=args.threads))
+                                         threads=args.threads, trials=args.trials,
+                                         sensitivity=args.sensitivity))
     print(f"report written to {path}")
     return 0
 

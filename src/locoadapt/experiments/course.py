@@ -20,6 +20,7 @@ import numpy as np
 
 from locoadapt import metrics
 from locoadapt.control.controller import ControllerConfig
+from locoadapt.control.cpg import hz_to_phi
 from locoadapt.episode import EpisodeResult, make_controller, run_episode
 from locoadapt.io import atomic_path, atomic_writer, deferred_interrupts, save_json_atomic
 from locoadapt.learn.weights import WeightSet
@@ -41,14 +42,28 @@ from locoadapt.tasks.course import (
 @dataclass(frozen=True)
 class ControllerSpec:
     """Which frequency the combined controller walks at: adapted online by the DIL from
-    ``frequency_hz`` (``adaptive``), or fixed at ``frequency_hz``."""
+    ``frequency_hz`` (``adaptive``), or fixed at ``frequency_hz``; or, with
+    ``trial_frequencies_hz`` (one per trial, see :func:`matched_to`), fixed per trial at
+    its own frequency for the whole course (the frequency-matched controller, label
+    "matched")."""
 
     adaptive: bool
     frequency_hz: float = 0.30
+    trial_frequencies_hz: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.trial_frequencies_hz and self.adaptive:
+            raise ValueError("ControllerSpec: per-trial frequencies need a fixed frequency "
+                             "(adaptive=False)")
+        if not all(np.isfinite(f) and f > 0 for f in self.trial_frequencies_hz):
+            raise ValueError("ControllerSpec.trial_frequencies_hz: expected positive "
+                             "frequencies")
 
     @property
     def label(self) -> str:
-        """Name in tables, figures and file names: "DIL" or e.g. "0.30 Hz"."""
+        """Name in tables, figures and file names: "DIL", "matched" or e.g. "0.30 Hz"."""
+        if self.trial_frequencies_hz:
+            return MATCHED_LABEL
         return "DIL" if self.adaptive else f"{self.frequency_hz:.2f} Hz"
 
     @property
@@ -70,6 +85,25 @@ DIL = ControllerSpec(adaptive=True, frequency_hz=0.30)
 """The DIL, starting from 0.30 Hz."""
 FIXED_HIGH = ControllerSpec(adaptive=False, frequency_hz=1.6)
 """Fixed 1.6 Hz (the paper's high-frequency baseline)."""
+MATCHED_LABEL = "matched"
+"""Label of the frequency-matched fixed controller (:func:`matched_to`)."""
+
+
+def matched_to(dil_run: CourseRun) -> ControllerSpec:
+    """The frequency-matched fixed controller of a DIL run: trial i holds, for the whole
+    course, the frequency the DIL's trial i settled at on the straight
+    (``frequency_straight_hz``); run it with the DIL run's seed, trials and variation, so
+    trial i is the same robot. A DIL trial without a settled frequency (unstable) gets the
+    median of the others (its metrics are null, so the pair drops out anyway)."""
+    if not dil_run.config.controller.adaptive:
+        raise ValueError("matched_to: expected a DIL (adaptive) run")
+    f = np.asarray(dil_run.trial_metrics[COURSE]["frequency_straight_hz"], dtype=float)
+    ok = np.isfinite(f) & (f > 0)
+    if not ok.any():
+        raise ValueError("matched_to: no DIL trial has a settled straight frequency")
+    f = np.where(ok, f, np.median(f[ok]))
+    return ControllerSpec(adaptive=False, frequency_hz=float(np.mean(f)),
+                          trial_frequencies_hz=tuple(float(x) for x in f))
 
 
 @dataclass(frozen=True)
@@ -148,6 +182,12 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     modules = registered_modules()
     ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, modules),
                            cfg.controller.config(robot))
+    if cfg.controller.trial_frequencies_hz:     # the matched controller: a phi per trial
+        if len(cfg.controller.trial_frequencies_hz) != n:
+            raise ValueError(f"{len(cfg.controller.trial_frequencies_hz)} per-trial "
+                             f"frequencies for {n} trials")
+        ctrl.cpg.phi = hz_to_phi(np.asarray(cfg.controller.trial_frequencies_hz),
+                                 robot.control_rate_hz)
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 11]))
     label = cfg.controller.label
     with Progress(TextColumn(f"[bold]course {label}"), BarColumn(),
