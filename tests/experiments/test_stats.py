@@ -64,13 +64,13 @@ def test_rates_and_intervals():
 
 
 def test_claim_verdict_is_the_worst():
-    R, N, O, I = st.REPRODUCED, st.NOT_REPRODUCED, st.OPPOSITE, st.INCONCLUSIVE
-    assert st.claim_verdict([R, R]) == R
-    assert st.claim_verdict([R, I]) == I
-    assert st.claim_verdict([R, N, I]) == N
-    assert st.claim_verdict([R, O, N]) == O
-    assert st.claim_verdict([R], calibrated=True) == st.CALIBRATED
-    assert st.claim_verdict([]) == I
+    rep, nrep, opp, inc = st.REPRODUCED, st.NOT_REPRODUCED, st.OPPOSITE, st.INCONCLUSIVE
+    assert st.claim_verdict([rep, rep]) == rep
+    assert st.claim_verdict([rep, inc]) == inc
+    assert st.claim_verdict([rep, nrep, inc]) == nrep
+    assert st.claim_verdict([rep, opp, nrep]) == opp
+    assert st.claim_verdict([rep], calibrated=True) == st.CALIBRATED
+    assert st.claim_verdict([]) == inc
 
 
 def test_power():

@@ -451,7 +451,7 @@ def judge(data: Mapping[str, Any]) -> Judgement:
     for name, later, earlier, rel in DROPS:
         if later in windows and earlier in windows:
             t = st.paired(windows[later], windows[earlier])
-            drops.append(Row(FAMILY_DROPS, "lowering", name, "DIL", "DIL", rel,
+            drops.append(Row(FAMILY_DROPS, "lowering", name, later, earlier, rel,
                              "mean_frequency_hz", t))
     for res in claims:
         c = res.claim
@@ -592,9 +592,9 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     runs = run_controllers(weights, layout, trials, cfg.seed, cfg.variation, cfg.threads)
     write_outputs(out / "course", runs, layout)
     data = collect(runs)
-    j = judge(data)
+    save_json_atomic(out / "data.json", {"key": _variant_key(cfg, layout, Variant("base")),
+                                         "data": data})
     sens = sensitivity(cfg, weights, layout, out) if cfg.sensitivity else None
-    robust = robustness(j, sens)
     from locoadapt.experiments.plots_course import fig4_bars
 
     with deferred_interrupts():
@@ -602,20 +602,55 @@ def reproduce(cfg: ReproduceConfig) -> Path:
                   {c.metric: c.phases[0] for c in PAPER_CLAIMS
                    if not (c.calibrated or c.drops or c.rates)})
         fig2 = _learning_figures(out, learn_dirs)
-        robot = weights.robot
-        bound = dil_rise_bound_s(robot.dil, robot.control_rate_hz)
-        standby = robot.motor_model.standby_power_w(robot.n_joints)
-        table = claims_table(data, j, robust, cfg, sens)
-        save_json_atomic(out / "claims.json", table)
-        save_json_atomic(out / "verdicts.json", {
-            "claims": [{"key": c.claim.key, "verdict": c.verdict,
-                        "comparisons": [r.to_json() for r in c.rows]} for c in j.claims],
-            "matched": [r.to_json() for r in j.matched],
-            "frequency_drops": [r.to_json() for r in j.drops],
-            "sensitivity": None if sens is None else {v.name: vj.verdicts() for v, vj in sens}})
-        report = render_report(data, j, source, time.perf_counter() - t0, fig2, cfg, bound,
-                               standby, robust, sens, table)
-        return write_text_atomic(out / "report.md", report)
+        return write_report(out, data, cfg, weights.robot, source,
+                            time.perf_counter() - t0, fig2, sens)
+
+
+def write_report(out: Path, data: Mapping[str, Any], cfg: ReproduceConfig, robot, source: str,
+                 wall_s: float, fig2: list[str], sens) -> Path:
+    """Judge ``data`` (and the sensitivity variants ``sens``) and write claims.json,
+    verdicts.json and report.md; returns report.md's path."""
+    j = judge(data)
+    robust = robustness(j, sens)
+    bound = dil_rise_bound_s(robot.dil, robot.control_rate_hz)
+    standby = robot.motor_model.standby_power_w(robot.n_joints)
+    table = claims_table(data, j, robust, cfg, sens)
+    save_json_atomic(out / "claims.json", table)
+    save_json_atomic(out / "verdicts.json", {
+        "claims": [{"key": c.claim.key, "verdict": c.verdict,
+                    "comparisons": [r.to_json() for r in c.rows]} for c in j.claims],
+        "matched": [r.to_json() for r in j.matched],
+        "frequency_drops": [r.to_json() for r in j.drops],
+        "sensitivity": None if sens is None else {v.name: vj.verdicts() for v, vj in sens}})
+    report = render_report(data, j, source, wall_s, fig2, cfg, bound, standby, robust, sens,
+                           table)
+    return write_text_atomic(out / "report.md", report)
+
+
+def rejudge(cfg: ReproduceConfig) -> Path:
+    """Judge a finished run again without simulating (after the verdict code changed):
+    ``cfg.out``'s data.json and whichever sensitivity variants of ``cfg.variants`` were
+    saved there with the same settings; rewrites claims.json, verdicts.json, report.md."""
+    from locoadapt.io import deferred_interrupts
+
+    out = cfg.out
+    saved = json.loads((out / "data.json").read_text())
+    layout = quick_course() if cfg.quick else default_course()
+    if saved.get("key") != _variant_key(cfg, layout, Variant("base")):
+        raise UserError(f"{out / 'data.json'}: made with other settings (seed, trials, "
+                        f"variation, course) than these")
+    sens = []
+    for v in cfg.variants:
+        path = out / "sensitivity" / f"{v.slug}.json"
+        if path.exists():
+            s = json.loads(path.read_text())
+            if s.get("key") == _variant_key(cfg, layout, v):
+                sens.append((v, judge(s["data"])))
+    fig2 = ["fig2_learning.png"] if (out / "fig2_learning.png").exists() else []
+    with deferred_interrupts():
+        return write_report(out, saved["data"], cfg, load_shipped().robot,
+                            f"as in the run that wrote {out / 'data.json'} (judged again)",
+                            0.0, fig2, sens or None)
 
 
 def quick_course() -> CourseLayout:
