@@ -1,8 +1,18 @@
-"""``locoadapt reproduce --quick``: the whole pipeline end to end, small (as CI runs it)."""
+"""``locoadapt reproduce --quick``: the whole pipeline end to end, small (as CI runs it),
+then judged again from its data.json, and its claim table rendered into a README."""
 
 import json
 
 from locoadapt.cli import main
+from locoadapt.experiments import stats as st
+from locoadapt.experiments.reproduce import (
+    README_BEGIN,
+    README_END,
+    ReproduceConfig,
+    readme_table,
+    rejudge,
+    render_table,
+)
 
 
 def test_reproduce_quick(tmp_path, capsys):
@@ -11,12 +21,43 @@ def test_reproduce_quick(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "shipped with locoadapt" in report
     for claim in ("CoT lowest with the DIL", "tracking error 0.30 Hz < DIL < 1.6 Hz",
-                  "heading error lowest with the DIL", "stuck on the steps", "Holm"):
+                  "heading error lowest with the DIL", "stuck on the steps", "Holm",
+                  "Wilcoxon signed-rank", "frequency-matched", "Within-trial frequency"):
         assert claim in report
     summary = json.loads((out / "course" / "summary.json").read_text())
-    assert set(summary) == {"0.30 Hz", "DIL", "1.60 Hz"}
+    assert set(summary) == {"0.30 Hz", "DIL", "1.60 Hz", "matched"}
     assert all(len(summary[k]["course"]["cost_of_transport"]["values"]) == 2 for k in summary)
     assert {"settled straight", "steering", "steps"} <= set(summary["DIL"])
+    assert all(summary[k]["variation"] == summary["DIL"]["variation"] for k in summary)
     for fig in ("fig4.png", "course/fig3_dil.png"):
         assert (out / fig).stat().st_size > 10_000
     assert "using the shipped weights" in capsys.readouterr().out
+    table = json.loads((out / "claims.json").read_text())
+    assert len(table["claims"]) == 9 and all(r["verdict"] in st.VERDICTS
+                                             for r in table["claims"])
+    assert render_table(table) in report
+    # judged again from data.json (no simulation): the same claim table
+    rejudge(ReproduceConfig(out=out, quick=True))
+    assert json.loads((out / "claims.json").read_text()) == table
+    # the README's table, rendered from claims.json between the markers
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{README_BEGIN}\n{README_END}\nend\n")
+    assert main(["reproduce", "--out", str(out), "--update-readme", str(readme)]) == 0
+    assert readme_table(readme.read_text()) == render_table(table)
+
+
+def test_update_readme_bad_input(tmp_path, capsys):
+    readme = tmp_path / "README.md"
+    readme.write_text("no markers\n")
+    assert main(["reproduce", "--out", str(tmp_path / "none"), "--update-readme",
+                 str(readme)]) == 2
+    err = capsys.readouterr().err
+    assert "claims.json" in err and "not found" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "claims.json").write_text(json.dumps({"format": "locoadapt-claims-1",
+                                                      "claims": []}))
+    assert main(["reproduce", "--out", str(tmp_path), "--update-readme", str(readme)]) == 2
+    assert "markers" in capsys.readouterr().err
+    assert readme.read_text() == "no markers\n"
+    assert main(["reproduce", "--out", str(tmp_path), "--update-readme",
+                 str(tmp_path / "missing.md")]) == 2
+    assert "--update-readme" in capsys.readouterr().err

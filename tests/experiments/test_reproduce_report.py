@@ -168,7 +168,7 @@ def test_frequency_drops_within_trials():
     assert v["steps vs approach"] == st.NOT_REPRODUCED            # +-0.001 Hz: absent
     assert c.verdict == st.NOT_REPRODUCED
     rec = next(r for r in j.drops if r.phase.startswith("1.5 m after"))
-    assert rec.verdict is None and rec.t.diff == pytest.approx(-0.1)
+    assert rec.verdict is None and rec.t.diff == pytest.approx(0.1)
 
 
 def test_pairing_is_checked():

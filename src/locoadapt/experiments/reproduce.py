@@ -433,12 +433,12 @@ DROPS = (
     ("steering vs settled straight", STEERING, SETTLED_STRAIGHT, "<"),
     ("slow zone vs the 1.5 m before it", "slow zone", "before slow zone", "<"),
     ("steps vs approach", STEPS, "approach", "<"),
-    ("1.5 m after the slow zone vs the zone (recovery)", "slow zone", "after slow zone", "vs"),
-    ("finish vs steps (recovery)", STEPS, "finish", "vs"),
+    ("1.5 m after the slow zone vs the zone (recovery)", "after slow zone", "slow zone", "vs"),
+    ("finish vs steps (recovery)", "finish", STEPS, "vs"),
 )
 """The DIL's within-trial frequency comparisons: (name, later window, earlier window,
-relation). For a drop the paper's claim is later < earlier; a recovery (no claim of the
-paper) is tested as zone - after, so a rise after it shows as a negative difference."""
+relation), each tested on later - earlier. For a drop the paper's claim is later <
+earlier; a recovery (no claim of the paper) is a rise: a positive difference."""
 
 
 def judge(data: Mapping[str, Any]) -> Judgement:
@@ -1012,12 +1012,12 @@ def _frequency_section(data: Mapping[str, Any], j: Judgement, rise_bound_s: floa
            "p (signed-rank) | p (Holm) | verdict |", "|---|---|---|---|---|---|---|---|"]
     for r in j.drops:
         t = r.t
-        verdict = r.verdict or ("rises back" if t.significant and t.diff < 0 else
+        verdict = r.verdict or ("rises back" if t.significant and t.diff > 0 else
                                 "falls further" if t.significant else "no change shown")
         out.append(f"| {r.phase} | {t.n} | {_g(t.mean_a, 4)}; {_g(t.mean_b, 4)} | {_diff(t)} | "
                    f"{t.effect_r:+.2f} | {_p(t.p)} | {_p(t.p_adjusted)} | {verdict} |")
-    out += ["", "Recoveries are no claim of the paper: they are tested as zone - after, so "
-            "a negative difference is a rise after the zone.", ""]
+    out += ["", "Recoveries are no claim of the paper (a positive difference is a rise "
+            "after the zone); their verdict column says what the test shows.", ""]
     return out
 
 
