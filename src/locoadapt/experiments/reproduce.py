@@ -1048,17 +1048,23 @@ def _matched_section(data: Mapping[str, Any], j: Judgement) -> list[str]:
 def _power_section(j: Judgement) -> list[str]:
     rows = [r for c in j.claims if not c.claim.drops for r in c.rows]
     m = len(rows)
-    n_floor = next(n for n in range(2, 64) if st.signed_rank_floor(n) < ALPHA / max(m, 1))
+
+    def n_floor(m: int) -> int:
+        return next(n for n in range(2, 64) if st.signed_rank_floor(n) < ALPHA / max(m, 1))
+
+    floors = "; ".join(f"\"{name}\" ({k} tests): p < {ALPHA / max(k, 1):.2g}, from "
+                       f"{n_floor(k)} pairs" for name, k in (
+                           (FAMILY_CLAIMS, m), (FAMILY_DROPS, len(j.drops)),
+                           (FAMILY_MATCHED, len(j.matched))) if k)
     out = ["## Power: trials needed", "",
            f"The paper's text gives no means for Fig. 4 (only p-values), so its effect "
            f"sizes are not known; the table gives the pairs a two-sided signed-rank test "
            f"needs for 80% power at alpha {ALPHA}, from this run's sd of the paired "
            f"differences, for the effect measured here and for an effect the size of the "
            f"equivalence margin (paired t test's n / {st.WILCOXON_ARE:.3f}, the signed-rank "
-           f"test's efficiency). Holm's first step over the {m} tests of the family "
-           f"\"{FAMILY_CLAIMS}\" needs p < {ALPHA / max(m, 1):.2g}: the exact signed-rank "
-           f"test can reach it only from {n_floor} pairs (its floor is 2 / 2^n). This run "
-           f"has {j.trials}.", "",
+           f"test's efficiency). Holm's first step needs, and the exact signed-rank test "
+           f"(floor 2 / 2^n) can reach only with enough pairs: {floors}. This run has "
+           f"{j.trials}.", "",
            "| claim | phase | comparison | sd of a - b | measured a - b | n (measured effect) "
            "| n (margin-size effect) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
