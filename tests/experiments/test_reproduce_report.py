@@ -228,3 +228,23 @@ def test_claims_file_errors(tmp_path):
         read_claims(bad)
     with pytest.raises(UserError, match="markers"):
         readme_table("no table here")
+
+
+def test_what_adaptation_adds_sentence():
+    """DIL below its matched controller by 20% on every phase: adaptation adds; equal to
+    it while beating both fixed frequencies: the advantage is only against those."""
+    from locoadapt.experiments.reproduce import adaptation_sentence
+
+    data = fake_data({FIXED_LOW.label: BASE * 2, DIL.label: BASE * 0.8,
+                      FIXED_HIGH.label: BASE * 3, MATCHED_LABEL: BASE})
+    j = judge(data)
+    sentence, short = adaptation_sentence(j, claim(j, "heading"))
+    assert short == "lower on settled straight, steering, steps"
+    assert "beyond its settled frequency" in sentence and "whole course" in sentence
+    data = fake_data({FIXED_LOW.label: BASE * 2, DIL.label: BASE,
+                      FIXED_HIGH.label: BASE * 3, MATCHED_LABEL: BASE})
+    j = judge(data)
+    assert claim(j, "heading").verdict == st.REPRODUCED
+    sentence, short = adaptation_sentence(j, claim(j, "heading"))
+    assert short == "none (only vs the far-away fixed ones)"
+    assert "only against the two far-away fixed frequencies" in sentence

@@ -504,12 +504,15 @@ def judge(data: Mapping[str, Any]) -> Judgement:
 
 
 def matched_class(r: Row) -> str:
-    """DIL vs matched in words: "lower" / "higher" (Holm-significant), "equivalent"
-    (TOST within the margin), "indistinguishable" (neither), "not testable"."""
+    """DIL vs matched in words: "lower" / "higher" (Holm-significant, by more than the
+    margin or not shown to be within it), "slightly lower" / "slightly higher" (significant
+    and TOST-equivalent: a difference smaller than the margin), "equivalent" (TOST only),
+    "indistinguishable" (neither), "not testable"."""
     if not np.isfinite(r.t.p):
         return "not testable"
     if r.t.significant:
-        return "lower" if r.t.diff < 0 else "higher"
+        word = "lower" if r.t.diff < 0 else "higher"
+        return f"slightly {word}" if r.t.equivalent else word
     if r.t.equivalent:
         return "equivalent"
     return "indistinguishable"
@@ -517,7 +520,9 @@ def matched_class(r: Row) -> str:
 
 def adaptation_sentence(j: Judgement, claim: ClaimResult) -> tuple[str, str]:
     """One sentence on what adaptation adds beyond the frequency it settles at, for a
-    claim (lower is better for every metric of the paper's), and a short form."""
+    claim (lower is better for every metric of the paper's), and a short form. Judged on
+    the phases; the whole course is named apart, since it includes the DIL's rise from
+    0.30 Hz, during which it walks slower than the matched controller."""
     rows = [r for r in j.matched if r.claim == claim.claim.key]
     c = claim.claim
     if c.calibrated:
@@ -533,29 +538,30 @@ def adaptation_sentence(j: Judgement, claim: ClaimResult) -> tuple[str, str]:
                 f"within-trial changes are {txt}.", "the drops themselves")
     if not rows:
         return "The matched controller was not run.", "not run"
-    by = {r.phase: matched_class(r) for r in rows}
-    better = [p for p, k in by.items() if k == "lower"]
-    worse = [p for p, k in by.items() if k == "higher"]
-    same = [p for p, k in by.items() if k == "equivalent"]
-    vs_fixed = [r for r in claim.rows if r.a == DIL.label or r.b == DIL.label]
+    by = {r.phase: matched_class(r) for r in rows if r.phase != COURSE}
+    whole = next((matched_class(r) for r in rows if r.phase == COURSE), None)
+    groups: dict[str, list[str]] = {}
+    for phase, k in by.items():
+        groups.setdefault(k, []).append(phase)
+    words = {"lower": "lower than the matched fixed controller on",
+             "slightly lower": "lower by less than the margin on",
+             "higher": "higher on", "slightly higher": "higher by less than the margin on",
+             "equivalent": "equivalent within the margin on",
+             "indistinguishable": "not distinguishable on", "not testable": "not testable on"}
+    what = "; ".join(f"{words[k]} {', '.join(groups[k])}" for k in words if k in groups)
+    vs_fixed = [r for r in claim.rows if DIL.label in (r.a, r.b)]
     dil_wins_fixed = any(r.verdict == st.REPRODUCED and r.a == DIL.label for r in vs_fixed)
-    parts = []
-    if better:
-        parts.append(f"lower than the matched fixed controller on {', '.join(better)}")
-    if worse:
-        parts.append(f"higher on {', '.join(worse)}")
-    if same:
-        parts.append(f"equivalent within the margin on {', '.join(same)}")
-    rest = [p for p, k in by.items() if k in ("indistinguishable", "not testable")]
-    if rest:
-        parts.append(f"not distinguishable on {', '.join(rest)}")
-    what = "; ".join(parts)
-    if better:
+    if "lower" in groups:
         tail = "adaptation adds a lower value there, beyond its settled frequency"
-        short = f"lower on {', '.join(better)}"
-    elif worse:
+        short = f"lower on {', '.join(groups['lower'])}"
+    elif "slightly lower" in groups:
+        tail = ("adaptation adds a small improvement there (below the 10% margin), beyond "
+                "its settled frequency")
+        short = f"slightly lower on {', '.join(groups['slightly lower'])}"
+    elif "higher" in groups or "slightly higher" in groups:
         tail = "adaptation costs there, against its own settled frequency held fixed"
-        short = f"higher on {', '.join(worse)}"
+        short = "higher on " + ", ".join(groups.get("higher", []) +
+                                         groups.get("slightly higher", []))
     elif dil_wins_fixed:
         tail = ("the DIL's advantage exists only against the two far-away fixed frequencies: "
                 "its settled frequency, held fixed, does as well")
@@ -563,9 +569,9 @@ def adaptation_sentence(j: Judgement, claim: ClaimResult) -> tuple[str, str]:
     else:
         tail = "nothing measurable is added beyond the settled frequency"
         short = "none measured"
-    if worse and better:
-        short = f"lower on {', '.join(better)}; higher on {', '.join(worse)}"
-    return f"The DIL's {c.metric} is {what}: {tail}.", short
+    course = (f" (On the whole course, which includes the DIL's rise from 0.30 Hz, it is "
+              f"{whole}.)" if whole else "")
+    return f"The DIL's {c.metric} is {what}: {tail}.{course}", short
 
 
 # ----------------------------------------------------------------------------- the run
@@ -1059,7 +1065,8 @@ def _power_section(j: Judgement) -> list[str]:
     out = ["## Power: trials needed", "",
            f"The paper's text gives no means for Fig. 4 (only p-values), so its effect "
            f"sizes are not known; the table gives the pairs a two-sided signed-rank test "
-           f"needs for 80% power at alpha {ALPHA}, from this run's sd of the paired "
+           f"needs for 80% power at alpha {ALPHA} / {m} (Holm's strictest step over the family "
+           f"\"{FAMILY_CLAIMS}\"), from this run's sd of the paired "
            f"differences, for the effect measured here and for an effect the size of the "
            f"equivalence margin (paired t test's n / {st.WILCOXON_ARE:.3f}, the signed-rank "
            f"test's efficiency). Holm's first step needs, and the exact signed-rank test "
@@ -1067,10 +1074,11 @@ def _power_section(j: Judgement) -> list[str]:
            f"{j.trials}.", "",
            "| claim | phase | comparison | sd of a - b | measured a - b | n (measured effect) "
            "| n (margin-size effect) |", "|---|---|---|---|---|---|---|"]
+    alpha_m = ALPHA / max(m, 1)
     for r in rows:
         t = r.t
-        n1 = st.paired_n_for_power(t.diff, t.sd_diff)
-        n2 = st.paired_n_for_power(t.margin, t.sd_diff)
+        n1 = st.paired_n_for_power(t.diff, t.sd_diff, alpha=alpha_m)
+        n2 = st.paired_n_for_power(t.margin, t.sd_diff, alpha=alpha_m)
         out.append(f"| {r.claim} | {r.phase} | {r.a} {r.relation} {r.b} | {_g(t.sd_diff, 3)} | "
                    f"{_g(t.diff, 3)} | {'-' if n1 is None else n1} | "
                    f"{'-' if n2 is None else n2} |")
@@ -1078,8 +1086,8 @@ def _power_section(j: Judgement) -> list[str]:
     out += ["", f"Getting stuck: to tell the paper's rate (at least 66.7% of trials with a "
             f"stuck riser at 1.6 Hz) from never (0%) with Fisher's exact test at 80% power "
             f"takes {n_stuck} trials per controller.", ""]
-    too_few = [r for r in rows if (st.paired_n_for_power(r.t.margin, r.t.sd_diff) or 0)
-               > j.trials]
+    too_few = [r for r in rows if (st.paired_n_for_power(r.t.margin, r.t.sd_diff,
+                                                         alpha=alpha_m) or 0) > j.trials]
     out.append(f"- {len(too_few)} of {m} comparisons need more than {j.trials} trials to "
                f"detect a margin-size effect" + (": " + ", ".join(
                    f"{r.claim} {r.phase} {r.a} vs {r.b}" for r in too_few) if too_few else "")
