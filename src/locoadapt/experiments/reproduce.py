@@ -656,7 +656,7 @@ def rejudge(cfg: ReproduceConfig) -> Path:
     with deferred_interrupts():
         return write_report(out, saved["data"], cfg, load_shipped().robot,
                             f"as in the run that wrote {out / 'data.json'} (judged again)",
-                            0.0, fig2, sens or None)
+                            float("nan"), fig2, sens or None)
 
 
 def quick_course() -> CourseLayout:
@@ -775,6 +775,12 @@ def render_table(table: Mapping[str, Any]) -> str:
         cells = [r["claim"], r["here"], f"**{r['verdict']}**", r["beyond_matched"],
                  r["robustness"]]
         lines.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
+    variants = table.get("variants")
+    lines.append("")
+    lines.append(f"Robustness: in how many of the sensitivity variants the claim's verdict is "
+                 f"this run's ({'; '.join(variants)})." if variants else
+                 f"Robustness: the sensitivity sweep did not run for this table "
+                 f"(`{SENSITIVITY_COMMAND}`).")
     return "\n".join(lines)
 
 
@@ -1176,7 +1182,9 @@ def render_report(data: Mapping[str, Any], j: Judgement, source: str, wall_s: fl
         f"{k} ±{v:.3g}" for k, v in vars(cfg.variation).items())
     lines += [f"- Weights: {source}", f"- Course trials per controller: {j.trials} "
               f"(seed {cfg.seed}); trial-to-trial variation: {variation}; controllers: "
-              + ", ".join(labels), f"- Wall time: {wall_s:.0f} s", ""]
+              + ", ".join(labels),
+              f"- Wall time: {wall_s:.0f} s" if np.isfinite(wall_s) else
+              "- Wall time: judged again from data.json (no simulation)", ""]
     lines += _method(j, len(sens or ()))
     lines += ["## The paper's claims", "", render_table(table), ""]
     lines += _comparison_table(j, robust)
