@@ -18,7 +18,8 @@
 5. ``--sensitivity``: the claim table again (no relearning) with the model's uncertain
    constants changed (:data:`SENSITIVITY_VARIANTS`), and a robustness column: in how many
    variants each verdict holds. ``claims.json`` holds the claim table the README's table is
-   generated from (:func:`update_readme`).
+   generated from (:func:`update_readme`); ``data.json`` what the verdicts are computed
+   from, so :func:`rejudge` judges a finished run again without simulating.
 """
 
 from __future__ import annotations
