@@ -214,6 +214,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="MuJoCo timestep of the course trials, e.g. 1/1920 (default: the "
                     "robot's, 1/480; not with --learn)")
 
+    rp.add_argument("--trials", type=_positive_int, default=None,
+                    help="course trials per controller (default 10, --quick 2)")
+    rp.add_argument("--sensitivity", action="store_true",
+                    help="also rerun the claim table with the model's uncertain constants "
+                         "changed (7 variants, ~30 min on 2 cores): the robustness column")
+    rp.add_argument("--update-readme", type=_file_path, default=None, metavar="README",
+                    help="only render OUT/claims.json into README's claim table (no run)")
+
     rl = sub.add_parser("replay", help="an offline HTML page replaying course, reproduce or "
                         "run outputs: 3D robot and scene, plots on one time cursor")
     rl.add_argument("run_dir", type=Path, metavar="RUN_DIR",
@@ -965,10 +973,29 @@ def _reproduce(args: argparse.Namespace) -> int:
     from locoadapt.experiments.reproduce import ReproduceConfig, reproduce
     from locoadapt.sim.randomize import VARIATIONS
 
+    if args.update_readme is not None:
+        from locoadapt.experiments.reproduce import update_readme
+
+        if not args.update_readme.is_file():
+            raise UserError(f"--update-readme {args.update_readme}: not a file (expected the "
+                            f"README with the claim table's markers)")
+        written = update_readme(args.out / "claims.json", args.update_readme)
+        print(f"claim table written to {written}")
+        return 0
+    from locoadapt.experiments.reproduce import SENSITIVITY_VARIANTS, quick_course
+    from locoadapt.tasks.course import default_course
+
+    trials = args.trials or (2 if args.quick else 10)
+    layout = quick_course() if args.quick else default_course()
+    runs = 4 * (1 + (len(SENSITIVITY_VARIANTS) if args.sensitivity else 0))
+    _check_sim_budget(f"--trials {trials}", trials, layout.max_time_s,
+                      budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs, kept=4,
+                      hint="four controllers per run")
     with _locked(args.out):
         path = reproduce(ReproduceConfig(out=args.out, quick=args.quick, learn=args.learn,
                                          variation=VARIATIONS[args.variation], seed=args.seed,
-                                         threads=args.threads,
+                                         threads=args.threads, trials=args.trials,
+                                         sensitivity=args.sensitivity,
                                          physics_timestep_s=args.physics_timestep))
     print(f"report written to {path}")
     return 0
