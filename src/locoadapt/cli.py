@@ -120,7 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=Path, default=None)
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
-    co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
+    co.add_argument("--controller", choices=["dil", "fixed", "afo"], default="dil",
+                    help="dil (adapting), fixed (--frequency), afo (Hopf adaptive frequency "
+                         "oscillator baseline)")
     co.add_argument("--frequency", type=_positive_float, default=0.30, help="Hz (fixed mode)")
     co.add_argument("--trials", type=_positive_int, default=10)
     co.add_argument("--seed", type=_non_negative_int, default=0)
@@ -582,7 +584,7 @@ def _print_eval(console, rep: dict) -> None:
 
 def _course(args: argparse.Namespace) -> int:
     from locoadapt.experiments.course import (
-        ControllerSpec,
+        COURSE_CONTROLLERS,
         CourseConfig,
         print_summary,
         summarize,
@@ -625,12 +627,12 @@ def _course(args: argparse.Namespace) -> int:
                       budget.RECORD_COURSE_BYTES_PER_TICK, args.threads,
                       hint=f"the layout's max_time_s is {layout.max_time_s:g} s")
     weights = _weights(args.weights)
-    controller = ControllerSpec(adaptive=args.controller == "dil", frequency_hz=args.frequency)
+    controller = COURSE_CONTROLLERS[args.controller](args.frequency)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
                        variation=VARIATIONS[args.variation], threads=args.threads)
     if controller.adaptive and args.frequency != 0.30:
-        print("note: --frequency sets the DIL's start frequency")
+        print(f"note: --frequency sets the {controller.label}'s start frequency")
     with _locked(args.out):
         try:
             run = _run_course_with_video(cfg, weights, layout, args.video)

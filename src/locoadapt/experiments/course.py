@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.control.afo import AFOConfig, AFOController
 from locoadapt.control.controller import ControllerConfig
 from locoadapt.episode import EpisodeResult, make_controller, run_episode
 from locoadapt.io import atomic_path, atomic_writer, deferred_interrupts, save_json_atomic
@@ -64,6 +65,31 @@ class ControllerSpec:
                                 observe_error=True, dil=robot.dil,
                                 control_rate_hz=robot.control_rate_hz)
 
+    def make(self, robot: RobotSpec, n: int, base: np.ndarray, modules) -> Any:
+        """The batched controller of ``n`` trials with these weights."""
+        return make_controller(robot, n, base, modules, self.config(robot))
+
+
+@dataclass(frozen=True)
+class AFOSpec(ControllerSpec):
+    """The adaptive-frequency-oscillator baseline (:mod:`locoadapt.control.afo`), starting
+    from ``frequency_hz``; the DIL runs as an observer (its filtered error is recorded)."""
+
+    adaptive: bool = True
+    afo: AFOConfig = field(default_factory=AFOConfig)
+
+    @property
+    def label(self) -> str:
+        return "AFO"
+
+    def config(self, robot: RobotSpec) -> ControllerConfig:
+        return replace(super().config(robot), adapt_frequency=False)
+
+    def make(self, robot: RobotSpec, n: int, base: np.ndarray, modules) -> Any:
+        return AFOController(n, base, modules, robot.standing_pose_rad, robot.leg_phase,
+                             self.config(robot), (robot.joint_lower_rad, robot.joint_upper_rad),
+                             afo=replace(self.afo, control_rate_hz=robot.control_rate_hz))
+
 
 FIXED_LOW = ControllerSpec(adaptive=False, frequency_hz=0.30)
 """Fixed 0.30 Hz, the learning frequency (the paper's low-frequency baseline)."""
@@ -71,6 +97,13 @@ DIL = ControllerSpec(adaptive=True, frequency_hz=0.30)
 """The DIL, starting from 0.30 Hz."""
 FIXED_HIGH = ControllerSpec(adaptive=False, frequency_hz=1.6)
 """Fixed 1.6 Hz (the paper's high-frequency baseline)."""
+
+COURSE_CONTROLLERS: Mapping[str, Callable[[float], ControllerSpec]] = {
+    "dil": lambda f: ControllerSpec(adaptive=True, frequency_hz=f),
+    "fixed": lambda f: ControllerSpec(adaptive=False, frequency_hz=f),
+    "afo": lambda f: AFOSpec(frequency_hz=f),
+}
+"""``course --controller NAME``: the controller spec for a (start) frequency in Hz."""
 
 
 @dataclass(frozen=True)
@@ -150,8 +183,7 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     model = task.build_model() if build_model is None else build_model(task)
     sim = BatchSimulation(model, n, robot, SimulationConfig(n_threads=cfg.threads))
     modules = registered_modules()
-    ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, modules),
-                           cfg.controller.config(robot))
+    ctrl = cfg.controller.make(robot, n, weights.base, weights.module_stack(modules, modules))
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 11]))
     label = cfg.controller.label
     with Progress(TextColumn(f"[bold]course {label}"), BarColumn(),
