@@ -102,6 +102,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="weights file/dir of the frozen base (module tasks); default shipped")
     lr.add_argument("--out", type=Path, default=None, help="default runs/learn-TASK")
     lr.add_argument("--resume", action="store_true", help="continue the run in --out")
+    lr.add_argument("--optimizer", choices=["pibb", "cmaes"], default="pibb",
+                    help="pibb (the paper) or cmaes (pycma baseline; same rollout budget)")
+    lr.add_argument("--frequency-adaptation", choices=["fixed", "dil"], default="fixed",
+                    help="fixed: the CPG at 0.30 Hz (the paper); dil: the DIL adapts it "
+                         "during every rollout")
     lr.add_argument("--no-eval", action="store_true", help="skip the evaluation afterwards")
     lr.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="where the rollouts run (ray: extra locoadapt[ray]; same weights)")
@@ -497,7 +502,8 @@ def _learn(args: argparse.Namespace) -> int:
                       args.threads, batches=args.iterations,
                       extra_bytes=args.runs * args.iterations * budget.LEARN_ROW_BYTES)
     cfg = LearnConfig(task=args.task, iterations=args.iterations, rollouts=args.rollouts,
-                      runs=args.runs, seed=args.seed, base=args.base)
+                      runs=args.runs, seed=args.seed, base=args.base, optimizer=args.optimizer,
+                      frequency_adaptation=args.frequency_adaptation)
     with _locked(out):
         backend = None
         if args.backend == "ray" or args.ray is not None:

@@ -13,7 +13,7 @@ import csv
 import io
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +36,7 @@ from locoadapt.learn.checkpoint import (
     load_checkpoint_recovering,
     save_checkpoint,
 )
+from locoadapt.learn.cmaes import CMAES, CMAESConfig
 from locoadapt.learn.pibb import PIBB, PIBBConfig
 from locoadapt.learn.rollout import MujocoBatchEngine
 from locoadapt.learn.weights import WeightSet, load_shipped, load_weights
@@ -44,6 +45,38 @@ from locoadapt.sim.simulation import SimulationConfig
 from locoadapt.tasks import Task, get_task
 
 SNAPSHOT_ITERATIONS = (0, 5, 10, 20, 40, 60, 80)
+
+
+@dataclass(frozen=True)
+class Optimizer:
+    """A learner behind the PI^BB ask/tell interface (``ask``, ``tell``, ``mean``,
+    ``iteration``, ``config.n_rollouts``, ``state_dict`` / ``from_state_dict``)."""
+
+    label: str
+    make: Callable[[np.ndarray, LearnConfig, np.random.Generator], Any]
+    restore: Callable[[Any], Any]
+
+
+OPTIMIZERS: Mapping[str, Optimizer] = {
+    "pibb": Optimizer(
+        "PI^BB",
+        lambda mean, cfg, rng: PIBB(
+            mean, PIBBConfig(**{**asdict(cfg.pibb), "n_rollouts": cfg.rollouts}), rng),
+        PIBB.from_state_dict),
+    "cmaes": Optimizer(
+        "CMA-ES", lambda mean, cfg, rng: CMAES(mean, CMAESConfig(n_rollouts=cfg.rollouts), rng),
+        CMAES.from_state_dict),
+}
+"""``learn --optimizer NAME``: the same rollout budget (K samples per iteration), rewards
+and seeds for every optimizer."""
+
+FREQUENCY_ADAPTATIONS = ("fixed", "dil")
+"""``learn --frequency-adaptation``: ``fixed`` (the paper: the CPG at ``frequency_hz``,
+0.30 Hz, throughout), ``dil`` (the DIL with the robot's calibration adapts the CPG from
+``frequency_hz`` during every rollout)."""
+
+_OPTIONAL_FIELDS = {"optimizer": "pibb", "frequency_adaptation": "fixed"}
+"""Run-config fields written only when not at these defaults (older files lack them)."""
 
 
 @dataclass(frozen=True)
@@ -58,10 +91,21 @@ class LearnConfig:
     frequency_hz: float = 0.30
     base: str | None = None
     pibb: PIBBConfig = field(default_factory=PIBBConfig)
+    optimizer: str = "pibb"
+    frequency_adaptation: str = "fixed"
 
     def __post_init__(self) -> None:
         if not get_task(self.task).learnable:
             raise UserError(f"task {self.task!r} is not a learning task")
+        if self.optimizer not in OPTIMIZERS:
+            raise UserError(f"--optimizer: expected one of {', '.join(OPTIMIZERS)}, got "
+                            f"{self.optimizer!r}")
+        if self.frequency_adaptation not in FREQUENCY_ADAPTATIONS:
+            raise UserError(f"--frequency-adaptation: expected one of "
+                            f"{', '.join(FREQUENCY_ADAPTATIONS)}, got "
+                            f"{self.frequency_adaptation!r}")
+        if self.optimizer == "cmaes" and self.rollouts < 2:
+            raise UserError("--rollouts: CMA-ES needs at least 2 rollouts per iteration")
         for name in ("iterations", "rollouts", "runs"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
@@ -73,6 +117,9 @@ class LearnConfig:
         """JSON-serialisable dict (saved as config.json)."""
         d = asdict(self)
         d["pibb"] = asdict(self.pibb)
+        for key, default in _OPTIONAL_FIELDS.items():
+            if d[key] == default:
+                del d[key]
         return d
 
     @classmethod
@@ -94,7 +141,7 @@ def read_run_config(r: Reader, d: Any, path: str) -> LearnConfig:
         return f"{path}.{key}" if path else key
 
     r.obj(d, path, ("task", "iterations", "rollouts", "runs", "seed", "frequency_hz", "base",
-                    "pibb"))
+                    "pibb"), tuple(_OPTIONAL_FIELDS))
     tasks = sorted(learnable_tasks())
     if d["task"] not in tasks:
         r.fail(at("task"), f"a learning task ({', '.join(tasks)})", d["task"])
@@ -108,8 +155,15 @@ def read_run_config(r: Reader, d: Any, path: str) -> LearnConfig:
     for key in ("h", "sigma", "first_iteration_factor"):
         pibb_kw[key] = r.number(pd[key], at(f"pibb.{key}"), gt=0)
     pibb_kw["decay"] = r.number(pd["decay"], at("pibb.decay"), gt=0, le=1)
+    choices = {"optimizer": tuple(OPTIMIZERS), "frequency_adaptation": FREQUENCY_ADAPTATIONS}
+    extra = {}
+    for key, default in _OPTIONAL_FIELDS.items():
+        value = d.get(key, default)
+        if value not in choices[key]:
+            r.fail(at(key), f"one of {', '.join(choices[key])}", value)
+        extra[key] = value
     return LearnConfig(task=d["task"], seed=seed, frequency_hz=freq, base=base,
-                       pibb=PIBBConfig(**pibb_kw), **counts)
+                       pibb=PIBBConfig(**pibb_kw), **counts, **extra)
 
 
 def _frozen_weights(task: Task, cfg: LearnConfig) -> WeightSet:
@@ -123,10 +177,16 @@ def _frozen_weights(task: Task, cfg: LearnConfig) -> WeightSet:
 def make_engine(cfg: LearnConfig, threads: int = 0) -> MujocoBatchEngine:
     """The batched rollout engine for ``cfg``'s task, with the frozen weights it needs."""
     task = get_task(cfg.task)
+    if cfg.frequency_adaptation == "dil":
+        controller = ControllerConfig(frequency_hz=cfg.frequency_hz, adapt_frequency=True,
+                                      dil=task.robot.dil,
+                                      control_rate_hz=task.robot.control_rate_hz)
+    else:
+        controller = ControllerConfig(frequency_hz=cfg.frequency_hz)
     return MujocoBatchEngine(
         task=task,
         frozen=_frozen_weights(task, cfg),
-        controller=ControllerConfig(frequency_hz=cfg.frequency_hz),
+        controller=controller,
         sim=SimulationConfig(n_threads=threads),
         common_draws=True,      # the rollouts of an iteration face the same episode
     )
@@ -154,10 +214,10 @@ class Learner:
             self.engine = engine(self.engine)
         seqs = np.random.SeedSequence(cfg.seed).spawn(cfg.runs + 1)
         if state is None:
-            pcfg = PIBBConfig(**{**asdict(cfg.pibb), "n_rollouts": cfg.rollouts})
+            make = OPTIMIZERS[cfg.optimizer].make
             # the 'no prior' start: all weights zero (the standing pose), base and modules
             dim = self.engine.frozen.base.size
-            self.opts = [PIBB(np.zeros(dim), pcfg, np.random.default_rng(s)) for s in seqs[:-1]]
+            self.opts = [make(np.zeros(dim), cfg, np.random.default_rng(s)) for s in seqs[:-1]]
             self.episode_rng = np.random.default_rng(seqs[-1])
             self.rows: list[dict[str, float]] = []
             self.snapshots: dict[str, list[list[float]]] = {}
@@ -183,11 +243,13 @@ class Learner:
         items = r.list(state["optimizers"], "optimizers", length=cfg.runs,
                        what="optimizer states (one per run)")
         opts = []
+        optimizer = OPTIMIZERS[cfg.optimizer]
         for i, d in enumerate(items):
             try:
-                opt = PIBB.from_state_dict(d)
+                opt = optimizer.restore(d)
             except (ValueError, TypeError, KeyError) as err:
-                r.error(f"optimizers[{i}]", f"not a valid PI^BB state ({_one_line(err)})")
+                r.error(f"optimizers[{i}]",
+                        f"not a valid {optimizer.label} state ({_one_line(err)})")
             if opt.mean.shape != (dim,):
                 r.fail(f"optimizers[{i}].mean", f"a list of {dim} numbers", d.get("mean"))
             if not np.all(np.isfinite(opt.mean)):
@@ -327,7 +389,11 @@ def _diff(a: dict, b: dict) -> str:
 def _command_line(cfg: LearnConfig) -> str:
     s = (f"locoadapt learn {cfg.task} --iterations {cfg.iterations} --rollouts {cfg.rollouts} "
          f"--runs {cfg.runs} --seed {cfg.seed}")
-    return s + (f" --base {cfg.base}" if cfg.base else "")
+    s += f" --base {cfg.base}" if cfg.base else ""
+    s += f" --optimizer {cfg.optimizer}" if cfg.optimizer != "pibb" else ""
+    if cfg.frequency_adaptation != "fixed":
+        s += f" --frequency-adaptation {cfg.frequency_adaptation}"
+    return s
 
 
 def write_progress_csv(path: Path, rows: list[dict[str, float]]) -> None:
