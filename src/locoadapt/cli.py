@@ -128,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--controller", choices=["dil", "fixed", "afo"], default="dil",
                     help="dil (adapting), fixed (--frequency), afo (Hopf adaptive frequency "
                          "oscillator baseline)")
+    co.add_argument("--beta-rule", choices=["fixed", "boost"], default="fixed",
+                    help="the DIL's beta adaptation rule (--controller dil; see "
+                         "locoadapt.control.dil.BETA_RULES)")
     co.add_argument("--frequency", type=_positive_float, default=0.30, help="Hz (fixed mode)")
     co.add_argument("--trials", type=_positive_int, default=10)
     co.add_argument("--seed", type=_non_negative_int, default=0)
@@ -589,6 +592,8 @@ def _print_eval(console, rep: dict) -> None:
 
 
 def _course(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from locoadapt.experiments.course import (
         COURSE_CONTROLLERS,
         CourseConfig,
@@ -600,6 +605,9 @@ def _course(args: argparse.Namespace) -> int:
     from locoadapt.sim.randomize import VARIATIONS
     from locoadapt.tasks.course import CourseLayout, default_course
 
+    if args.beta_rule != "fixed" and args.controller != "dil":
+        raise UserError(f"--beta-rule {args.beta_rule}: only with --controller dil (the "
+                        f"{args.controller} controller does not use beta)")
     if args.write_layout is not None:
         if args.video is not None:
             raise UserError("--video: --write-layout only writes the layout and runs nothing")
@@ -634,6 +642,8 @@ def _course(args: argparse.Namespace) -> int:
                       hint=f"the layout's max_time_s is {layout.max_time_s:g} s")
     weights = _weights(args.weights)
     controller = COURSE_CONTROLLERS[args.controller](args.frequency)
+    if args.beta_rule != "fixed":
+        controller = dataclasses.replace(controller, beta_rule=args.beta_rule)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
                        variation=VARIATIONS[args.variation], threads=args.threads)

@@ -35,6 +35,24 @@ as ``predicted`` and its effect showing in ``measured`` (the tests' synthetic lo
 ticks transport delay + 1 tick lag = 5). After a (re)start the delay line is filled with
 the first prediction; for ``start_delay_steps`` ticks phi stays phi_0.
 
+Beta rules (opt-in, ``beta_rule``; :data:`BETA_RULES`). The paper leaves "an adaptation
+rule for beta" to future work. ``"fixed"`` (default) is eq. 3 as above. ``"boost"``
+raises the set point while the error is below it, by ``beta_rule_gain`` (k) times the
+deficit::
+
+    beta(n) = beta + k * max(0, beta - E(n))
+    e(n)    = E(n) - beta(n) = (1 + k) (E(n) - beta)   if E(n) < beta
+                             = E(n) - beta              otherwise
+
+so the frequency rises (1 + k) times faster from a low frequency where the error is far
+below beta (on MORF at 0.30 Hz it is 57 % of beta), while the settled point (E = beta)
+and everything above it (a slower motor raising the error lowers the frequency at the
+fixed-beta rate) are those of fixed beta. The cost: the integral gathered during the fast
+rise is unwound at the fixed-beta rate, so the frequency can overshoot its settled value
+before it comes back. Any rule only sets beta: phi stays clipped to
+``[phi_min, phi_max]`` with the same anti-windup (tested). With a rule other than
+``"fixed"`` every tick takes the explicit update.
+
 NaN. A joint whose forward-model or measured value is not finite this tick is counted
 with an absolute error of ``nan_error_rad`` (default 1 rad: large, so the frequency falls)
 and its signal filter holds its last value; no NaN reaches the learner or phi.
@@ -43,6 +61,7 @@ and its signal filter holds its last value; no NaN reaches the learner or phi.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -84,6 +103,9 @@ class DILConfig:
       chosen.
     - ``nan_error_rad``: absolute error counted for a non-finite joint value (rad).
     - ``control_rate_hz``: tick rate (Hz), for :attr:`DualIntegralLearner.frequency_hz`.
+    - ``beta_rule``: how beta adapts, a name in :data:`BETA_RULES` (``"fixed"``: eq. 3).
+    - ``beta_rule_gain``: the rule's gain k (``"boost"``: the deficit multiplier,
+      dimensionless).
     """
 
     a_f: float = 0.35
@@ -103,6 +125,8 @@ class DILConfig:
     error_gain: float = 1.0
     nan_error_rad: float = 1.0
     control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
+    beta_rule: str = "fixed"
+    beta_rule_gain: float = 10.0
 
     def __post_init__(self) -> None:
         def bad(field: str, expected: str) -> ValueError:
@@ -145,6 +169,27 @@ class DILConfig:
             raise bad("nan_error_rad", "a non-negative error in rad")
         if not self.control_rate_hz > 0:
             raise bad("control_rate_hz", "a positive rate in Hz")
+        if self.beta_rule not in BETA_RULES:
+            raise bad("beta_rule", f"one of {', '.join(BETA_RULES)}")
+        if not (math.isfinite(self.beta_rule_gain) and self.beta_rule_gain >= 0.0):
+            raise bad("beta_rule_gain", "a finite number >= 0")
+
+
+def _fixed_beta(filtered_error: np.ndarray, cfg: DILConfig) -> np.ndarray | float:
+    """eq. 3: ``beta(n) = beta``."""
+    return cfg.beta
+
+
+def _boost_beta(filtered_error: np.ndarray, cfg: DILConfig) -> np.ndarray | float:
+    """``beta(n) = beta + k max(0, beta - E(n))`` (module docstring)."""
+    return cfg.beta + cfg.beta_rule_gain * np.maximum(0.0, cfg.beta - filtered_error)
+
+
+BETA_RULES: Mapping[str, Callable[[np.ndarray, DILConfig], np.ndarray | float]] = {
+    "fixed": _fixed_beta,
+    "boost": _boost_beta,
+}
+"""``--beta-rule NAME``: the set point beta(n) from this tick's filtered error E(n)."""
 
 
 # columns of the per-sim learner state matrix (see DualIntegralLearner)
@@ -204,6 +249,10 @@ class DualIntegralLearner:
         self._any_fresh = True
         self.force_explicit = False
         """Always use the explicit (slow) update; for tests."""
+        self._beta_rule = BETA_RULES[config.beta_rule]
+        self._ruled = config.beta_rule != "fixed"
+        self.beta = np.full(n, config.beta)
+        """``(n_sims,)`` this tick's set point beta(n) (rad; beta unless a beta rule)."""
 
     def _check_phi0(self, phi0: np.ndarray) -> None:
         cfg = self.config
@@ -318,7 +367,7 @@ class DualIntegralLearner:
         np.abs(new, out=tmp)
         st[:, _RAW] = rows_dot(tmp, self._w_reduce)
 
-        if self._all_started and not (self._any_sat or self.force_explicit):
+        if self._all_started and not (self._any_sat or self.force_explicit or self._ruled):
             # fast path: error filter + eq. 3 as one affine map; commit only if no sim
             # leaves [phi_min, phi_max] (a NaN fails the comparison too)
             out = rows_matmul(st, self._m)
@@ -355,7 +404,9 @@ class DualIntegralLearner:
         s = self._s
         fe = s[:, _FE]
         fe += self._k_error * (s[:, _RAW] - fe)
-        e = fe - cfg.beta
+        if self._ruled:
+            self.beta[:] = self._beta_rule(fe, cfg)
+        e = fe - self.beta
         if active is not None:
             e = np.where(active, e, 0.0)
         # anti-windup: no integration that pushes phi further past a bound

@@ -47,11 +47,16 @@ class ControllerSpec:
 
     adaptive: bool
     frequency_hz: float = 0.30
+    beta_rule: str = "fixed"
+    """The DIL's beta rule (:data:`locoadapt.control.dil.BETA_RULES`)."""
 
     @property
     def label(self) -> str:
-        """Name in tables, figures and file names: "DIL" or e.g. "0.30 Hz"."""
-        return "DIL" if self.adaptive else f"{self.frequency_hz:.2f} Hz"
+        """Name in tables, figures and file names: "DIL" (with a beta rule: "DIL boost")
+        or e.g. "0.30 Hz"."""
+        if not self.adaptive:
+            return f"{self.frequency_hz:.2f} Hz"
+        return "DIL" if self.beta_rule == "fixed" else f"DIL {self.beta_rule}"
 
     @property
     def slug(self) -> str:
@@ -61,8 +66,10 @@ class ControllerSpec:
     def config(self, robot: RobotSpec) -> ControllerConfig:
         """The controller settings, with the robot's DIL calibration; a fixed-frequency
         controller runs the DIL as an observer, so its filtered error is recorded too."""
+        dil = robot.dil if self.beta_rule == "fixed" else replace(robot.dil,
+                                                                   beta_rule=self.beta_rule)
         return ControllerConfig(frequency_hz=self.frequency_hz, adapt_frequency=self.adaptive,
-                                observe_error=True, dil=robot.dil,
+                                observe_error=True, dil=dil,
                                 control_rate_hz=robot.control_rate_hz)
 
     def make(self, robot: RobotSpec, n: int, base: np.ndarray, modules) -> Any:
