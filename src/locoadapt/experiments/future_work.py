@@ -1,0 +1,268 @@
+"""The paper's future work as studies (issue 18): the rise of the frequency (fixed beta, the
+"boost" beta rule, the AFO baseline) and learning with other optimizers or with the DIL.
+
+Two studies, each one command (sizes are options; the defaults are the paper protocol):
+
+- ``rise``: one straight, batched trials of each controller in ``RISE_CONTROLLERS`` from
+  0.30 Hz; per controller the settled frequency (mean of the last 10 s) and its std, the
+  rise time (from when on the frequency stays within 5 % of settled), the peak, the
+  filtered error and the tracking error over the last 10 s. Writes ``rise.csv``,
+  ``rise.json`` and ``rise.png`` (frequency against time, trial 0 of each).
+- ``learning``: ``learn`` runs of one task for each variant in ``LEARNING_VARIANTS``
+  (PI^BB at fixed 0.30 Hz, CMA-ES at fixed 0.30 Hz, PI^BB with the DIL), the same seeds,
+  runs, iterations and rollouts; per variant the final reward (the learner's 4-episode
+  evaluation of every run's final mean), iterations to 90 % of the final reward, wall
+  time, and a paired Wilcoxon signed-rank test of each variant against PI^BB/fixed over
+  the runs (the same seeds pair them). With 5 runs the smallest two-sided p of that test
+  is 2/2^5 = 0.0625: n = 5 can show a consistent direction, not a significance at 5 %.
+  Writes ``learning.csv``, ``learning.json``, ``learning.png`` (curves side by side)
+  and each run's own folder (``learn-OPTIMIZER-ADAPTATION``; a killed study resumes).
+
+Run::
+
+    python -m locoadapt.experiments.future_work rise --out runs/fw-rise --seconds 120
+    python -m locoadapt.experiments.future_work learning --task walk --out runs/fw-walk
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locoadapt.errors import UserError
+from locoadapt.experiments.course import AFOSpec, ControllerSpec, CourseConfig, run_course
+from locoadapt.experiments.learn import LearnConfig, run_learning
+from locoadapt.io import atomic_path, save_json_atomic, write_text_atomic
+from locoadapt.learn.checkpoint import has_checkpoint
+from locoadapt.learn.weights import WeightSet, load_shipped
+from locoadapt.tasks.course import CourseLayout, Section
+
+RISE_CONTROLLERS: Mapping[str, ControllerSpec] = {
+    "DIL": ControllerSpec(adaptive=True, frequency_hz=0.30),
+    "DIL boost": ControllerSpec(adaptive=True, frequency_hz=0.30, beta_rule="boost"),
+    "AFO": AFOSpec(frequency_hz=0.30),
+}
+"""The controllers of the rise study, all started at 0.30 Hz."""
+
+LEARNING_VARIANTS: Sequence[tuple[str, str]] = (
+    ("pibb", "fixed"), ("cmaes", "fixed"), ("pibb", "dil"))
+"""(optimizer, frequency adaptation) of the learning study; the first is the reference."""
+
+SETTLED_WINDOW_S = 10.0
+"""The settled frequency is the mean over the last 10 s of the straight."""
+RISE_BAND = 0.05
+"""Rise time: from when on the frequency stays within 5 % of its settled value."""
+
+
+def straight_layout(seconds: float, speed_bound_mps: float = 0.6) -> CourseLayout:
+    """A straight no trial can finish in ``seconds`` (length ``speed_bound_mps x
+    seconds + 5`` m)."""
+    length_m = speed_bound_mps * seconds + 5.0
+    return CourseLayout(waypoints=((0.0, 0.0), (length_m, 0.0)),
+                        sections=(Section("straight", 0.0, length_m),), slow_zones=(),
+                        max_time_s=seconds)
+
+
+def rise_metrics(time_s: np.ndarray, frequency_hz: np.ndarray) -> dict[str, float]:
+    """Settled frequency (mean over the last :data:`SETTLED_WINDOW_S`), its std, the rise
+    time (s; NaN if it never stays within :data:`RISE_BAND` before the window) and the
+    peak frequency, of one trial."""
+    window = time_s > time_s[-1] - SETTLED_WINDOW_S
+    settled = float(frequency_hz[window].mean())
+    outside = np.flatnonzero(np.abs(frequency_hz - settled) > RISE_BAND * settled)
+    rise = 0.0 if outside.size == 0 else float(time_s[outside[-1]] + (time_s[1] - time_s[0]))
+    if rise >= time_s[-1] - SETTLED_WINDOW_S:
+        rise = float("nan")
+    return {"settled_hz": settled, "settled_std_hz": float(frequency_hz[window].std()),
+            "rise_time_s": rise, "peak_hz": float(frequency_hz.max())}
+
+
+def rise_study(out: Path, seconds: float = 120.0, trials: int = 1, threads: int = 0,
+               weights: WeightSet | None = None) -> list[dict[str, Any]]:
+    """Run the rise study into ``out`` (see the module docstring); returns its rows."""
+    if not seconds > SETTLED_WINDOW_S + 1.0:
+        raise UserError(f"--seconds: expected more than {SETTLED_WINDOW_S + 1:g} s, got {seconds}")
+    weights = weights or load_shipped()
+    layout = straight_layout(seconds)
+    rows, curves = [], {}
+    for label, spec in RISE_CONTROLLERS.items():
+        run = run_course(CourseConfig(controller=spec, trials=trials, threads=threads),
+                         weights, layout, progress=False)
+        t = run["time_s"]
+        window = t[0] > t[0, -1] - SETTLED_WINDOW_S
+        for i in range(trials):
+            row = {"controller": label, "trial": i,
+                   **rise_metrics(t[i], run["frequency_hz"][i]),
+                   "filtered_error": float(run["filtered_error"][i, window].mean()),
+                   "tracking_error": float(run["tracking_error"][i, window].mean()),
+                   "progress_m": float(run["progress_m"][i, -1])}
+            rows.append(row)
+        curves[label] = (t[0], run["frequency_hz"][0])
+    out.mkdir(parents=True, exist_ok=True)
+    _write_csv(out / "rise.csv", rows)
+    save_json_atomic(out / "rise.json", {"seconds": seconds, "trials": trials,
+                                         "rows": _nulls(rows)})
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for label, (t, f) in curves.items():
+        ax.plot(t, f, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("CPG frequency (Hz)")
+    ax.set_title("rise from 0.30 Hz on a straight (trial 0)")
+    ax.legend()
+    fig.tight_layout()
+    with atomic_path(out / "rise.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return rows
+
+
+def iterations_to_fraction(curve: np.ndarray, fraction: float = 0.9) -> int:
+    """First iteration at which ``curve`` covers ``fraction`` of its rise from the first
+    to the last value (the last iteration if it never does before)."""
+    start, final = curve[0], curve[-1]
+    hit = np.flatnonzero(curve - start >= fraction * (final - start))
+    return int(hit[0]) if hit.size else len(curve) - 1
+
+
+def paired_p(a: np.ndarray, b: np.ndarray) -> float:
+    """Two-sided Wilcoxon signed-rank p of paired samples (NaN for fewer than 2 pairs or
+    no difference at all)."""
+    from scipy.stats import wilcoxon
+
+    d = np.asarray(a) - np.asarray(b)
+    if d.size < 2 or np.all(d == 0):
+        return float("nan")
+    return float(wilcoxon(a, b).pvalue)
+
+
+def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int = 100,
+                   rollouts: int = 8, seed: int = 0, base: str | None = None,
+                   threads: int = 0) -> list[dict[str, Any]]:
+    """Run the learning study into ``out`` (see the module docstring); returns its rows."""
+    per_variant = {}
+    for optimizer, adaptation in LEARNING_VARIANTS:
+        cfg = LearnConfig(task=task, iterations=iterations, rollouts=rollouts, runs=runs,
+                          seed=seed, base=base, optimizer=optimizer,
+                          frequency_adaptation=adaptation)
+        folder = out / f"learn-{optimizer}-{adaptation}"
+        resume = has_checkpoint(folder)
+        t0 = time.perf_counter()
+        if not (resume and (folder / "weights.json").exists()):
+            run_learning(cfg, folder, threads=threads, resume=resume, progress=False,
+                         plots=False)
+        wall = time.perf_counter() - t0
+        meta = json.loads((folder / "weights.json").read_text())
+        progress = list(csv.DictReader(io.StringIO((folder / "progress.csv").read_text())))
+        curves = np.zeros((runs, iterations))
+        for row in progress:
+            curves[int(row["run"]), int(row["iteration"])] = float(row["reward_mean"])
+        per_variant[(optimizer, adaptation)] = (
+            np.asarray(meta["final_reward_per_run"]), curves, wall)
+    ref_final = per_variant[LEARNING_VARIANTS[0]][0]
+    rows = []
+    for (optimizer, adaptation), (final, curves, wall) in per_variant.items():
+        its = [iterations_to_fraction(c) for c in curves]
+        rows.append({"optimizer": optimizer, "frequency_adaptation": adaptation,
+                     "runs": runs, "iterations": iterations, "rollouts": rollouts,
+                     "final_reward_mean": float(final.mean()),
+                     "final_reward_std": float(final.std()),
+                     "iterations_to_90_mean": float(np.mean(its)),
+                     "iterations_to_90_std": float(np.std(its)),
+                     "wall_s_this_session": wall,
+                     "paired_p_vs_pibb_fixed": paired_p(final, ref_final)
+                     if (optimizer, adaptation) != LEARNING_VARIANTS[0] else float("nan")})
+    _write_csv(out / "learning.csv", rows)
+    save_json_atomic(out / "learning.json", {"task": task, "seed": seed, "rows": _nulls(rows)})
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(per_variant), figsize=(4 * len(per_variant), 3.2),
+                             sharey=True, squeeze=False)
+    for ax, ((optimizer, adaptation), (_, curves, _)) in zip(axes[0], per_variant.items(),
+                                                            strict=True):
+        it = np.arange(iterations)
+        m, s = curves.mean(axis=0), curves.std(axis=0)
+        ax.plot(it, m)
+        ax.fill_between(it, m - s, m + s, alpha=0.3)
+        ax.set_title(f"{optimizer} / {adaptation}")
+        ax.set_xlabel("iteration")
+    axes[0][0].set_ylabel(f"{task} reward (mean over rollouts)")
+    fig.tight_layout()
+    with atomic_path(out / "learning.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return rows
+
+
+def _nulls(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows for JSON: NaN (not computable: no rise within the run, no pair) as null."""
+    return [{k: None if isinstance(v, float) and not np.isfinite(v) else v
+             for k, v in row.items()} for row in rows]
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m locoadapt.experiments.future_work {rise,learning} ...``; exit 2 with one
+    line on bad input."""
+    p = argparse.ArgumentParser(prog="python -m locoadapt.experiments.future_work")
+    sub = p.add_subparsers(dest="study", required=True)
+    r = sub.add_parser("rise", help="frequency rise: DIL, DIL with the boost beta rule, AFO")
+    r.add_argument("--out", type=Path, default=Path("runs/fw-rise"))
+    r.add_argument("--seconds", type=float, default=120.0)
+    r.add_argument("--trials", type=int, default=1)
+    r.add_argument("--threads", type=int, default=0)
+    lr = sub.add_parser("learning", help="PI^BB / CMA-ES / PI^BB with the DIL")
+    lr.add_argument("--task", default="walk")
+    lr.add_argument("--out", type=Path, default=None, help="default runs/fw-learn-TASK")
+    lr.add_argument("--runs", type=int, default=5)
+    lr.add_argument("--iterations", type=int, default=100)
+    lr.add_argument("--rollouts", type=int, default=8)
+    lr.add_argument("--seed", type=int, default=0)
+    lr.add_argument("--base", default=None)
+    lr.add_argument("--threads", type=int, default=0)
+    args = p.parse_args(argv)
+    try:
+        if args.threads < 0:
+            raise UserError(f"--threads: expected a non-negative integer, got {args.threads}")
+        if args.study == "rise":
+            if args.trials < 1:
+                raise UserError(f"--trials: expected a positive integer, got {args.trials}")
+            rows = rise_study(args.out, args.seconds, args.trials, args.threads)
+            out = args.out
+        else:
+            out = args.out or Path("runs") / f"fw-learn-{args.task}"
+            from locoadapt.tasks import learnable_tasks
+
+            if args.task not in learnable_tasks():
+                raise UserError(f"--task: expected one of {', '.join(sorted(learnable_tasks()))}"
+                                f", got {args.task!r}")
+            rows = learning_study(out, args.task, args.runs, args.iterations, args.rollouts,
+                                  args.seed, args.base, args.threads)
+    except UserError as err:
+        print(f"future_work: error: {err}", file=sys.stderr)
+        return 2
+    for row in rows:
+        print(json.dumps(row))
+    print(f"outputs in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

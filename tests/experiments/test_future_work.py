@@ -1,0 +1,67 @@
+"""The future-work studies at a tiny size (the commands work and write their tables and
+figures; the real sizes are in the README): rise (DIL, DIL boost, AFO on a 12 s straight)
+and learning (PI^BB, CMA-ES, PI^BB with the DIL: 2 runs x 2 iterations x 2 rollouts)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from locoadapt.experiments.future_work import (
+    RISE_CONTROLLERS,
+    iterations_to_fraction,
+    learning_study,
+    main,
+    paired_p,
+    rise_metrics,
+    rise_study,
+)
+
+
+def test_rise_metrics_on_a_known_curve():
+    t = np.arange(0, 60, 1 / 60)
+    f = 1.0 - 0.7 * np.exp(-t / 5.0)     # within 5 % of 1.0 once 0.7 e^(-t/5) <= 0.05
+    m = rise_metrics(t, f)
+    assert m["rise_time_s"] == pytest.approx(5.0 * np.log(0.7 / 0.05 * m["settled_hz"]),
+                                             abs=0.05)
+    assert m["settled_hz"] == pytest.approx(1.0, abs=1e-3)
+    assert m["peak_hz"] <= 1.0
+    assert np.isnan(rise_metrics(t, 0.3 + t / 100)["rise_time_s"])    # still rising
+
+
+def test_learning_statistics():
+    assert iterations_to_fraction(np.array([0.0, 0.5, 0.95, 1.0])) == 2
+    assert iterations_to_fraction(np.array([0.0, 0.0, 1.0])) == 2
+    assert np.isnan(paired_p(np.ones(5), np.ones(5)))
+    # 5 pairs, all in one direction: the smallest two-sided p, 2 / 2^5
+    assert paired_p(np.arange(5) + 1.0, np.zeros(5)) == pytest.approx(0.0625)
+
+
+def test_rise_study_writes_its_table_and_figure(tmp_path):
+    rows = rise_study(tmp_path / "rise", seconds=12.0, trials=1, threads=1)
+    assert [r["controller"] for r in rows] == list(RISE_CONTROLLERS)
+    assert all(r["peak_hz"] > 0.35 for r in rows)       # every one rose from 0.30 Hz
+    saved = json.loads((tmp_path / "rise" / "rise.json").read_text())["rows"]
+    assert saved[0]["rise_time_s"] is None               # fixed beta: no rise within 12 s
+    assert (tmp_path / "rise" / "rise.png").stat().st_size > 10_000
+    assert len((tmp_path / "rise" / "rise.csv").read_text().splitlines()) == 1 + len(rows)
+
+
+def test_learning_study_writes_its_table_and_figure(tmp_path):
+    rows = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
+    assert [(r["optimizer"], r["frequency_adaptation"]) for r in rows] == [
+        ("pibb", "fixed"), ("cmaes", "fixed"), ("pibb", "dil")]
+    assert all(np.isfinite(r["final_reward_mean"]) for r in rows)
+    assert (tmp_path / "learn" / "learning.png").stat().st_size > 10_000
+    cfg = json.loads((tmp_path / "learn" / "learn-cmaes-fixed" / "config.json").read_text())
+    assert cfg["optimizer"] == "cmaes"
+    again = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
+    assert [r["final_reward_mean"] for r in again] == [r["final_reward_mean"] for r in rows]
+
+
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["rise", "--seconds", "5", "--out", str(tmp_path / "r")]) == 2
+    assert main(["learning", "--task", "fly", "--out", str(tmp_path / "l")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "--seconds" in err[0] and "--task" in err[1]
+    assert not (tmp_path / "r").exists() and not (tmp_path / "l").exists()
