@@ -129,7 +129,8 @@ def rise_study(out: Path, seconds: float = 120.0, trials: int = 1, threads: int 
 
 def iterations_to_fraction(curve: np.ndarray, fraction: float = 0.9) -> int:
     """First iteration at which ``curve`` covers ``fraction`` of its rise from the first
-    to the last value (the last iteration if it never does before)."""
+    to the last value (the last iteration if it never does before; 0 for a curve that
+    ends at or below its start, which has no rise to cover)."""
     start, final = curve[0], curve[-1]
     hit = np.flatnonzero(curve - start >= fraction * (final - start))
     return int(hit[0]) if hit.size else len(curve) - 1
@@ -258,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as err:
         print(f"future_work: error: {err}", file=sys.stderr)
         return 2
-    for row in rows:
+    for row in _nulls(rows):
         print(json.dumps(row))
     print(f"outputs in {out}")
     return 0
