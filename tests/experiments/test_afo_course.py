@@ -52,3 +52,19 @@ def test_course_controller_registry_matches_the_command_line(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert "AFO" in summary
     assert (out / "fig3_afo.png").stat().st_size > 10_000
+
+
+def test_course_beta_rule_option(tmp_path, capsys):
+    layout = tmp_path / "short.json"
+    layout.write_text(json.dumps(straight(length_m=6.0, seconds=7.0).to_json()))
+    out = tmp_path / "course"
+    assert main(["course", "--controller", "afo", "--beta-rule", "boost", "--layout",
+                 str(layout), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--beta-rule" in err[0] and not out.exists()
+    assert main(["course", "--beta-rule", "boost", "--trials", "1", "--layout", str(layout),
+                 "--out", str(out), "--threads", "1"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary) == ["DIL boost"]
+    rise = summary["DIL boost"]["course"]["frequency_straight_hz"]
+    assert rise["mean"] > 0.5          # 5-7 s: the boost's start, well above 0.30 Hz
