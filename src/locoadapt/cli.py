@@ -239,6 +239,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_sweep_parser(sub)
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
+    st = sub.add_parser("study", help="the paper's future work (issue 18): frequency rise, "
+                        "learners")
+    st_sub = st.add_subparsers(dest="study", required=True)
+    sr = st_sub.add_parser("rise", help="frequency rise: DIL, DIL with the boost beta rule, AFO")
+    sr.add_argument("--out", type=Path, default=Path("runs/fw-rise"))
+    sr.add_argument("--seconds", type=_positive_float, default=120.0)
+    sr.add_argument("--trials", type=_positive_int, default=1)
+    sr.add_argument("--threads", type=_non_negative_int, default=0)
+    sl = st_sub.add_parser("learning", help="PI^BB / CMA-ES / PI^BB with the DIL")
+    sl.add_argument("--task", choices=task_names, default="walk")
+    sl.add_argument("--out", type=Path, default=None, help="default runs/fw-learn-TASK")
+    sl.add_argument("--runs", type=_positive_int, default=5)
+    sl.add_argument("--iterations", type=_positive_int, default=100)
+    sl.add_argument("--rollouts", type=_positive_int, default=8)
+    sl.add_argument("--seed", type=_non_negative_int, default=0)
+    sl.add_argument("--base", type=str, default=None)
+    sl.add_argument("--threads", type=_non_negative_int, default=0)
     return p
 
 
@@ -819,6 +836,31 @@ def _physics_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    import json
+
+    from locoadapt.experiments import future_work as fw
+
+    if args.study == "rise":
+        if not args.seconds > fw.SETTLED_WINDOW_S + 1.0:
+            raise UserError(f"--seconds: expected more than {fw.SETTLED_WINDOW_S + 1:g} s, "
+                            f"got {args.seconds:g}")
+        out = _out_dir(args.out)
+        with _locked(out):
+            rows = fw.rise_study(out, args.seconds, args.trials, args.threads)
+    else:
+        out = _out_dir(args.out or Path("runs") / f"fw-learn-{args.task}")
+        if args.base is not None:
+            _weights(args.base)
+        with _locked(out):
+            rows = fw.learning_study(out, args.task, args.runs, args.iterations,
+                                     args.rollouts, args.seed, args.base, args.threads)
+    for row in fw.json_rows(rows):
+        print(json.dumps(row))
+    print(f"outputs in {out}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import runpy
 
@@ -866,7 +908,7 @@ def _sweep(args: argparse.Namespace) -> int:
 COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _course,
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
-            "sweep": _sweep, "replay": _replay}
+            "sweep": _sweep, "replay": _replay, "study": _study}
 
 
 if __name__ == "__main__":

@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
+from locoadapt.cli import main
 from locoadapt.experiments.future_work import (
     RISE_CONTROLLERS,
     iterations_to_fraction,
     learning_study,
-    main,
     paired_p,
     rise_metrics,
     rise_study,
@@ -60,8 +60,19 @@ def test_learning_study_writes_its_table_and_figure(tmp_path):
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
-    assert main(["rise", "--seconds", "5", "--out", str(tmp_path / "r")]) == 2
-    assert main(["learning", "--task", "fly", "--out", str(tmp_path / "l")]) == 2
+    assert main(["study", "rise", "--seconds", "5", "--out", str(tmp_path / "r")]) == 2
+    assert "--seconds" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["study", "learning", "--task", "fly", "--out", str(tmp_path / "l")])
+    assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and "--seconds" in err[0] and "--task" in err[1]
+    assert len(err) == 1 and "--task" in err[0]
     assert not (tmp_path / "r").exists() and not (tmp_path / "l").exists()
+
+
+def test_study_command_runs(tmp_path, capsys):
+    out = tmp_path / "rise"
+    assert main(["study", "rise", "--seconds", "12", "--out", str(out), "--threads", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count('"controller"') == len(RISE_CONTROLLERS) and "null" in printed
+    assert (out / "rise.csv").exists() and (out / "rise.png").exists()

@@ -20,17 +20,15 @@ Two studies, each one command (sizes are options; the defaults are the paper pro
 
 Run::
 
-    python -m locoadapt.experiments.future_work rise --out runs/fw-rise --seconds 120
-    python -m locoadapt.experiments.future_work learning --task walk --out runs/fw-walk
+    locoadapt study rise --out runs/fw-rise --seconds 120
+    locoadapt study learning --task walk --out runs/fw-walk
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -110,7 +108,7 @@ def rise_study(out: Path, seconds: float = 120.0, trials: int = 1, threads: int 
     out.mkdir(parents=True, exist_ok=True)
     _write_csv(out / "rise.csv", rows)
     save_json_atomic(out / "rise.json", {"seconds": seconds, "trials": trials,
-                                         "rows": _nulls(rows)})
+                                         "rows": json_rows(rows)})
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -184,7 +182,7 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
                      "paired_p_vs_pibb_fixed": paired_p(final, ref_final)
                      if (optimizer, adaptation) != LEARNING_VARIANTS[0] else float("nan")})
     _write_csv(out / "learning.csv", rows)
-    save_json_atomic(out / "learning.json", {"task": task, "seed": seed, "rows": _nulls(rows)})
+    save_json_atomic(out / "learning.json", {"task": task, "seed": seed, "rows": json_rows(rows)})
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(per_variant), figsize=(4 * len(per_variant), 3.2),
@@ -205,7 +203,7 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
     return rows
 
 
-def _nulls(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def json_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows for JSON: NaN (not computable: no rise within the run, no pair) as null."""
     return [{k: None if isinstance(v, float) and not np.isfinite(v) else v
              for k, v in row.items()} for row in rows]
@@ -217,53 +215,3 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     w.writeheader()
     w.writerows(rows)
     write_text_atomic(path, buf.getvalue())
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m locoadapt.experiments.future_work {rise,learning} ...``; exit 2 with one
-    line on bad input."""
-    p = argparse.ArgumentParser(prog="python -m locoadapt.experiments.future_work")
-    sub = p.add_subparsers(dest="study", required=True)
-    r = sub.add_parser("rise", help="frequency rise: DIL, DIL with the boost beta rule, AFO")
-    r.add_argument("--out", type=Path, default=Path("runs/fw-rise"))
-    r.add_argument("--seconds", type=float, default=120.0)
-    r.add_argument("--trials", type=int, default=1)
-    r.add_argument("--threads", type=int, default=0)
-    lr = sub.add_parser("learning", help="PI^BB / CMA-ES / PI^BB with the DIL")
-    lr.add_argument("--task", default="walk")
-    lr.add_argument("--out", type=Path, default=None, help="default runs/fw-learn-TASK")
-    lr.add_argument("--runs", type=int, default=5)
-    lr.add_argument("--iterations", type=int, default=100)
-    lr.add_argument("--rollouts", type=int, default=8)
-    lr.add_argument("--seed", type=int, default=0)
-    lr.add_argument("--base", default=None)
-    lr.add_argument("--threads", type=int, default=0)
-    args = p.parse_args(argv)
-    try:
-        if args.threads < 0:
-            raise UserError(f"--threads: expected a non-negative integer, got {args.threads}")
-        if args.study == "rise":
-            if args.trials < 1:
-                raise UserError(f"--trials: expected a positive integer, got {args.trials}")
-            rows = rise_study(args.out, args.seconds, args.trials, args.threads)
-            out = args.out
-        else:
-            out = args.out or Path("runs") / f"fw-learn-{args.task}"
-            from locoadapt.tasks import learnable_tasks
-
-            if args.task not in learnable_tasks():
-                raise UserError(f"--task: expected one of {', '.join(sorted(learnable_tasks()))}"
-                                f", got {args.task!r}")
-            rows = learning_study(out, args.task, args.runs, args.iterations, args.rollouts,
-                                  args.seed, args.base, args.threads)
-    except UserError as err:
-        print(f"future_work: error: {err}", file=sys.stderr)
-        return 2
-    for row in _nulls(rows):
-        print(json.dumps(row))
-    print(f"outputs in {out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
