@@ -159,6 +159,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="weights file/dir of the frozen base (module tasks); default shipped")
     lr.add_argument("--out", type=_dir_path, default=None, help="default runs/learn-TASK")
     lr.add_argument("--resume", action="store_true", help="continue the run in --out")
+    lr.add_argument("--optimizer", choices=["pibb", "cmaes"], default="pibb",
+                    help="pibb (the paper) or cmaes (pycma baseline; same rollout budget)")
+    lr.add_argument("--frequency-adaptation", choices=["fixed", "dil"], default="fixed",
+                    help="fixed: the CPG at 0.30 Hz (the paper); dil: the DIL adapts it "
+                         "during every rollout")
     lr.add_argument("--no-eval", action="store_true", help="skip the evaluation afterwards")
     lr.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="where the rollouts run (ray: extra locoadapt[ray]; same weights)")
@@ -180,7 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
-    co.add_argument("--controller", choices=["dil", "fixed"], default="dil")
+    co.add_argument("--controller", choices=["dil", "fixed", "afo"], default="dil",
+                    help="dil (adapting), fixed (--frequency), afo (Hopf adaptive frequency "
+                         "oscillator baseline)")
+    co.add_argument("--beta-rule", choices=["fixed", "boost"], default="fixed",
+                    help="the DIL's beta adaptation rule (--controller dil; see "
+                         "locoadapt.control.dil.BETA_RULES)")
     co.add_argument("--frequency", type=_positive_float, default=0.30, help="Hz (fixed mode)")
     co.add_argument("--trials", type=_positive_int, default=10)
     co.add_argument("--seed", type=_non_negative_int, default=0)
@@ -341,6 +351,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_sweep_parser(sub)
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
+    st = sub.add_parser("study", help="the paper's future work (issue 18): frequency rise, "
+                        "learners")
+    st_sub = st.add_subparsers(dest="study", required=True)
+    sr = st_sub.add_parser("rise", help="frequency rise: DIL, DIL with the boost beta rule, AFO")
+    sr.add_argument("--out", type=Path, default=Path("runs/fw-rise"))
+    sr.add_argument("--seconds", type=_positive_float, default=120.0)
+    sr.add_argument("--trials", type=_positive_int, default=1)
+    sr.add_argument("--threads", type=_non_negative_int, default=0)
+    sl = st_sub.add_parser("learning", help="PI^BB / CMA-ES / PI^BB with the DIL")
+    sl.add_argument("--task", choices=task_names, default="walk")
+    sl.add_argument("--out", type=Path, default=None, help="default runs/fw-learn-TASK")
+    sl.add_argument("--runs", type=_positive_int, default=5)
+    sl.add_argument("--iterations", type=_positive_int, default=100)
+    sl.add_argument("--rollouts", type=_positive_int, default=8)
+    sl.add_argument("--seed", type=_non_negative_int, default=0)
+    sl.add_argument("--base", type=str, default=None)
+    sl.add_argument("--threads", type=_non_negative_int, default=0)
     return p
 
 
@@ -760,7 +787,8 @@ def _learn(args: argparse.Namespace) -> int:
                       args.threads, batches=args.iterations,
                       extra_bytes=args.runs * args.iterations * budget.LEARN_ROW_BYTES)
     cfg = LearnConfig(task=args.task, iterations=args.iterations, rollouts=args.rollouts,
-                      runs=args.runs, seed=args.seed, base=args.base)
+                      runs=args.runs, seed=args.seed, base=args.base, optimizer=args.optimizer,
+                      frequency_adaptation=args.frequency_adaptation)
     with _locked(out):
         backend = None
         if args.backend == "ray" or args.ray is not None:
@@ -847,8 +875,10 @@ def _print_eval(console, rep: dict) -> None:
 
 
 def _course(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from locoadapt.experiments.course import (
-        ControllerSpec,
+        COURSE_CONTROLLERS,
         CourseConfig,
         print_summary,
         summarize,
@@ -858,6 +888,9 @@ def _course(args: argparse.Namespace) -> int:
     from locoadapt.sim.randomize import VARIATIONS
     from locoadapt.tasks.course import CourseLayout, default_course
 
+    if args.beta_rule != "fixed" and args.controller != "dil":
+        raise UserError(f"--beta-rule {args.beta_rule}: only with --controller dil (the "
+                        f"{args.controller} controller does not use beta)")
     if args.write_layout is not None:
         if args.video is not None:
             raise UserError("--video: --write-layout only writes the layout and runs nothing")
@@ -894,13 +927,15 @@ def _course(args: argparse.Namespace) -> int:
     from locoadapt.tasks import get_task
 
     weights = _weights(args.weights, modules=get_task("course").uses_modules)
-    controller = ControllerSpec(adaptive=args.controller == "dil", frequency_hz=args.frequency)
+    controller = COURSE_CONTROLLERS[args.controller](args.frequency)
+    if args.beta_rule != "fixed":
+        controller = dataclasses.replace(controller, beta_rule=args.beta_rule)
     cfg = CourseConfig(controller=controller, trials=args.trials, seed=args.seed,
                        motor_performance=args.motor_performance,
                        variation=VARIATIONS[args.variation], threads=args.threads,
                        physics_timestep_s=args.physics_timestep)
     if controller.adaptive and args.frequency != 0.30:
-        print("note: --frequency sets the DIL's start frequency")
+        print(f"note: --frequency sets the {controller.label}'s start frequency")
     with _locked(args.out):
         try:
             run = _run_course_with_video(cfg, weights, layout, args.video)
@@ -1166,6 +1201,31 @@ def _servo_delay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    import json
+
+    from locoadapt.experiments import future_work as fw
+
+    if args.study == "rise":
+        if not args.seconds > fw.SETTLED_WINDOW_S + 1.0:
+            raise UserError(f"--seconds: expected more than {fw.SETTLED_WINDOW_S + 1:g} s, "
+                            f"got {args.seconds:g}")
+        out = _out_dir(args.out)
+        with _locked(out):
+            rows = fw.rise_study(out, args.seconds, args.trials, args.threads)
+    else:
+        out = _out_dir(args.out or Path("runs") / f"fw-learn-{args.task}")
+        if args.base is not None:
+            _weights(args.base)
+        with _locked(out):
+            rows = fw.learning_study(out, args.task, args.runs, args.iterations,
+                                     args.rollouts, args.seed, args.base, args.threads)
+    for row in fw.json_rows(rows):
+        print(json.dumps(row))
+    print(f"outputs in {out}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import runpy
 
@@ -1235,7 +1295,7 @@ COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _co
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
             "convergence-study": _convergence_study, "cot-frequency": _cot_frequency,
-            "servo-delay": _servo_delay, "sweep": _sweep, "replay": _replay}
+            "servo-delay": _servo_delay, "sweep": _sweep, "replay": _replay, "study": _study}
 
 
 if __name__ == "__main__":

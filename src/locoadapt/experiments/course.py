@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.control.afo import AFOConfig, AFOController
 from locoadapt.control.controller import ControllerConfig
 from locoadapt.control.cpg import hz_to_phi
 from locoadapt.episode import EpisodeResult, make_controller, run_episode
@@ -51,6 +52,8 @@ class ControllerSpec:
     adaptive: bool
     frequency_hz: float = 0.30
     trial_frequencies_hz: tuple[float, ...] = ()
+    beta_rule: str = "fixed"
+    """The DIL's beta rule (:data:`locoadapt.control.dil.BETA_RULES`)."""
 
     def __post_init__(self) -> None:
         if self.trial_frequencies_hz and self.adaptive:
@@ -62,10 +65,13 @@ class ControllerSpec:
 
     @property
     def label(self) -> str:
-        """Name in tables, figures and file names: "DIL", "matched" or e.g. "0.30 Hz"."""
+        """Name in tables, figures and file names: "DIL" (with a beta rule: "DIL boost"),
+        "matched" or e.g. "0.30 Hz"."""
         if self.trial_frequencies_hz:
             return MATCHED_LABEL
-        return "DIL" if self.adaptive else f"{self.frequency_hz:.2f} Hz"
+        if not self.adaptive:
+            return f"{self.frequency_hz:.2f} Hz"
+        return "DIL" if self.beta_rule == "fixed" else f"DIL {self.beta_rule}"
 
     @property
     def slug(self) -> str:
@@ -75,9 +81,36 @@ class ControllerSpec:
     def config(self, robot: RobotSpec) -> ControllerConfig:
         """The controller settings, with the robot's DIL calibration; a fixed-frequency
         controller runs the DIL as an observer, so its filtered error is recorded too."""
+        dil = robot.dil if self.beta_rule == "fixed" else replace(robot.dil,
+                                                                   beta_rule=self.beta_rule)
         return ControllerConfig(frequency_hz=self.frequency_hz, adapt_frequency=self.adaptive,
-                                observe_error=True, dil=robot.dil,
+                                observe_error=True, dil=dil,
                                 control_rate_hz=robot.control_rate_hz)
+
+    def make(self, robot: RobotSpec, n: int, base: np.ndarray, modules) -> Any:
+        """The batched controller of ``n`` trials with these weights."""
+        return make_controller(robot, n, base, modules, self.config(robot))
+
+
+@dataclass(frozen=True)
+class AFOSpec(ControllerSpec):
+    """The adaptive-frequency-oscillator baseline (:mod:`locoadapt.control.afo`), starting
+    from ``frequency_hz``; the DIL runs as an observer (its filtered error is recorded)."""
+
+    adaptive: bool = True
+    afo: AFOConfig = field(default_factory=AFOConfig)
+
+    @property
+    def label(self) -> str:
+        return "AFO"
+
+    def config(self, robot: RobotSpec) -> ControllerConfig:
+        return replace(super().config(robot), adapt_frequency=False)
+
+    def make(self, robot: RobotSpec, n: int, base: np.ndarray, modules) -> Any:
+        return AFOController(n, base, modules, robot.standing_pose_rad, robot.leg_phase,
+                             self.config(robot), (robot.joint_lower_rad, robot.joint_upper_rad),
+                             afo=replace(self.afo, control_rate_hz=robot.control_rate_hz))
 
 
 FIXED_LOW = ControllerSpec(adaptive=False, frequency_hz=0.30)
@@ -105,6 +138,13 @@ def matched_to(dil_run: CourseRun) -> ControllerSpec:
     f = np.where(ok, f, np.median(f[ok]))
     return ControllerSpec(adaptive=False, frequency_hz=float(np.mean(f)),
                           trial_frequencies_hz=tuple(float(x) for x in f))
+
+COURSE_CONTROLLERS: Mapping[str, Callable[[float], ControllerSpec]] = {
+    "dil": lambda f: ControllerSpec(adaptive=True, frequency_hz=f),
+    "fixed": lambda f: ControllerSpec(adaptive=False, frequency_hz=f),
+    "afo": lambda f: AFOSpec(frequency_hz=f),
+}
+"""``course --controller NAME``: the controller spec for a (start) frequency in Hz."""
 
 
 @dataclass(frozen=True)
@@ -187,8 +227,7 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     sim = BatchSimulation(model, n, robot, SimulationConfig(
         n_threads=cfg.threads, physics_timestep_s=cfg.physics_timestep_s))
     modules = registered_modules()
-    ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, modules),
-                           cfg.controller.config(robot))
+    ctrl = cfg.controller.make(robot, n, weights.base, weights.module_stack(modules, modules))
     if cfg.controller.trial_frequencies_hz:     # the matched controller: a phi per trial
         if len(cfg.controller.trial_frequencies_hz) != n:
             raise ValueError(f"{len(cfg.controller.trial_frequencies_hz)} per-trial "
