@@ -87,10 +87,10 @@ def test_commands_outside_the_limits_are_clipped_never_sent(emulator):
         assert plant.limiter.total_clipped == 4
 
 
-def _connect_error(emu, calibration=None, **kw) -> str:
+def _connect_error(emu, calibration=None, error=UserError, **kw) -> str:
     before = emu.goal_counts()
     plant = make_plant(emu, calibration=calibration, **kw)
-    with pytest.raises(UserError) as info:
+    with pytest.raises(error) as info:
         plant.reset()
     msg = str(info.value)
     assert "\n" not in msg
@@ -146,13 +146,17 @@ def test_servo_in_the_wrong_operating_mode(emulator):
     assert sdk.PacketHandler(2.0).write1ByteTxRx(port, 7, ct.OPERATING_MODE.address, 1)[0] == 0
     port.closePort()
     msg = _connect_error(emulator)
-    assert msg.startswith("servo 7 (lh_tc) is in operating mode 1 (velocity)")
+    assert msg.startswith("preflight check operating_mode failed: servo 7 (lh_tc): "
+                          "operating_mode is 1 (velocity), expected 3 (position control)")
+    assert "--fix" in msg
 
 
-def test_hardware_error_at_connect(emulator):
+def test_hardware_error_at_connect_is_a_fault_naming_the_reboot(emulator):
     emulator.inject_hardware_error(10, ct.HardwareError.OVERHEATING)
-    msg = _connect_error(emulator)
-    assert msg.startswith("servo 10 (rf_tc) reports a hardware error (0x04: overheating)")
+    msg = _connect_error(emulator, error=BusFault)
+    assert msg.startswith("servo 10 (rf_tc) reports hardware error 0x04 (overheating)")
+    assert f"locoadapt servo reboot --port {emulator.port} --ids 10" in msg
+    assert not isinstance(BusFault("x"), UserError)   # a fault, not bad input
 
 
 # --- faults during operation -----------------------------------------------------------

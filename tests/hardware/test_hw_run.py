@@ -19,9 +19,9 @@ SCALE = 4.0
 """The emulator and the pacing run 4x faster than real time (a 10 s walk takes 2.5 s)."""
 
 
-def _positions(path):
+def _positions(path, phase="walk"):
     with open(path) as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if phase is None or r["phase"] == phase]
     names = [k for k in rows[0] if k.startswith("pos_")]
     return np.array([[float(r[k]) for k in names] for r in rows]), rows
 
@@ -47,7 +47,7 @@ def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path)
                                  time_scale=SCALE, log=tmp_path / "direct.csv"), weights)
     a, rows = _positions(tmp_path / "bus.csv")
     b, _ = _positions(tmp_path / "direct.csv")
-    assert bus["safe_state"] == direct["safe_state"] == "ok" and len(a) == len(b) == 601
+    assert bus["safe_state"] == direct["safe_state"] == "ok" and len(a) == len(b) == 600
     diff = np.abs(a - b)
     assert diff.mean() < 0.005 and diff.max() < 0.15, (diff.mean(), diff.max())
     assert np.ptp(b, axis=0).max() > 0.2                              # the robot really moves

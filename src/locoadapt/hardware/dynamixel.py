@@ -66,6 +66,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -81,6 +82,8 @@ from locoadapt.hardware.plant import (
     TickTiming,
     as_command_row,
 )
+from locoadapt.hardware.preflight import run_preflight
+from locoadapt.hardware.safety import WATCHDOG_S, HardwareFault, watchdog_units
 
 try:  # the 'hardware' extra
     import dynamixel_sdk as sdk
@@ -92,8 +95,9 @@ SDK_BAUD_RATES = (9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000
 """XM430 baud rates that ``dynamixel_sdk.PortHandler`` (4.1) can set (it has no 4.5 Mbps)."""
 
 
-class BusFault(UserError):
-    """The bus failed during operation; torque has been turned off. One-line message."""
+class BusFault(HardwareFault):
+    """The bus failed during operation (or a servo reports a hardware error); torque has
+    been turned off. One-line message; a hardware fault, not bad input."""
 
 
 def require_sdk():
@@ -157,11 +161,32 @@ def port_class():
             self.latency_timer_ms = float(latency_timer_ms)
             self.read_block_s = float(read_block_s)
 
+        def openPort(self):  # noqa: N802 (SDK name)
+            self._lock = PortLock(self.port_name)   # before the SDK opens (and flushes) it
+            try:
+                return super().openPort()
+            except BaseException:
+                self._lock.release()
+                raise
+
         def setupPort(self, cflag_baud):  # noqa: N802 (SDK name)
             ok = super().setupPort(cflag_baud)
             if ok and self.read_block_s > 0:
                 self.ser.timeout = self.read_block_s
+            if ok:
+                _exclusive(self.ser.fileno(), True)
             return ok
+
+        def closePort(self):  # noqa: N802 (SDK name)
+            try:
+                if getattr(self, "ser", None) is not None:
+                    if self.ser.is_open:
+                        _exclusive(self.ser.fileno(), False)
+                    super().closePort()
+            finally:
+                lock = getattr(self, "_lock", None)
+                if lock is not None:
+                    lock.release()
 
         def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK name)
             self.packet_start_time = self.getCurrentTime()
@@ -172,6 +197,87 @@ def port_class():
     return BusPort
 
 
+def _exclusive(fd: int, on: bool) -> None:
+    """``TIOCEXCL`` (``TIOCNXCL``): no further open of the tty by other (unprivileged)
+    programs, e.g. DYNAMIXEL Wizard, while this one holds it."""
+    import fcntl
+    import termios
+
+    try:
+        fcntl.ioctl(fd, termios.TIOCEXCL if on else termios.TIOCNXCL)
+    except (OSError, AttributeError):
+        pass
+
+
+class PortLock:
+    """An exclusive ``flock`` on the serial device (root ignores ``TIOCEXCL``; a lock does
+    not), taken before the port is opened, plus a note of the holder (PID and command) in
+    the temporary folder, so that a second program is refused with one line naming it.
+    The kernel drops the lock of a dead process."""
+
+    def __init__(self, port: str) -> None:
+        import fcntl
+        import os
+        import tempfile
+
+        self.port = port
+        self._fd = -1
+        try:
+            self._fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError as err:
+            raise UserError(f"cannot open serial port {port}: {_one_line(err)}") from None
+        real = os.path.realpath(port)
+        self.note = Path(tempfile.gettempdir()) / (
+            "locoadapt-port" + real.replace("/", "_") + ".holder")
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self._fd)
+            self._fd = -1
+            try:
+                holder = self.note.read_text().strip() or "another program"
+            except OSError:
+                holder = "another program"
+            raise UserError(f"serial port {port} is in use by {holder}: one program at a "
+                            f"time drives a bus") from None
+        try:
+            self.note.write_text(f"process {os.getpid()} ({' '.join(sys.argv)[:200]})\n")
+        except OSError:
+            pass
+
+    def release(self) -> None:
+        import os
+
+        if self._fd >= 0:
+            try:
+                self.note.unlink()
+            except OSError:
+                pass
+            os.close(self._fd)
+            self._fd = -1
+
+
+def adapter_latency_timer_ms(port: str) -> float | None:
+    """The USB adapter's latency timer (ms) from sysfs
+    (``/sys/bus/usb-serial/devices/ttyUSB0/latency_timer``), None where the port has none
+    (a pty, an adapter without the setting)."""
+    import os
+
+    name = os.path.basename(os.path.realpath(port))
+    try:
+        return float(Path(f"/sys/bus/usb-serial/devices/{name}/latency_timer").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def latency_timer_fix(port: str) -> str:
+    """The command that sets the adapter's latency timer to 1 ms."""
+    import os
+
+    name = os.path.basename(os.path.realpath(port))
+    return f"echo 1 | sudo tee /sys/bus/usb-serial/devices/{name}/latency_timer"
+
+
 def open_port(port: str, baud: int, latency_timer_ms: float = 16.0,
               read_block_s: float = 0.001):
     """An open :class:`BusPort` at ``baud``, or a UserError naming the port."""
@@ -180,11 +286,25 @@ def open_port(port: str, baud: int, latency_timer_ms: float = 16.0,
     handler = BusPort(port, latency_timer_ms, read_block_s)
     try:
         ok = handler.openPort() and handler.setBaudRate(baud)
+    except UserError:
+        raise
     except Exception as err:  # serial.SerialException, OSError, ValueError
+        handler.closePort()
         raise UserError(f"cannot open serial port {port}: {_one_line(err)}") from None
     if not ok:
+        handler.closePort()
         raise UserError(f"cannot open serial port {port} at {baud} baud")
     return handler
+
+
+def _serial_error() -> type:
+    """``serial.SerialException`` (an OSError subclass in pyserial 3) or OSError."""
+    try:
+        import serial
+
+        return serial.SerialException
+    except ImportError:  # pragma: no cover
+        return OSError
 
 
 def _one_line(err: BaseException) -> str:
@@ -212,7 +332,15 @@ class DynamixelConfig:
         limit_check_margin_rad: at connect, a joint read further than this outside its
             limits means the calibration does not match the robot.
         expected_model: Model Number(0) required (1020 = XM430-W350).
-        connect_attempts: pings per servo at connect before it counts as missing.
+        connect_attempts: tries of every connect-time transaction (ping, read, write,
+            the first feedback read) before it counts as failed; 5 survives 5 % packet
+            loss (a 3e-7 chance per transaction of five losses in a row).
+        watchdog_s: Bus Watchdog(98) set at reset (s, 20 ms units; 0: off): a servo
+            that hears nothing for that long stops (the host died, the cable fell out).
+        expected_pose_rad: (18,) joint angles the robot must be in at connect (None:
+            only the joint-limit check), within ``pose_tolerance_rad``.
+        pose_tolerance_rad: the connect check's tolerance (0.1 rad, 5.7 degrees).
+        fix: write the right values where a preflight check fails (EEPROM, torque off).
     """
 
     port: str
@@ -228,7 +356,11 @@ class DynamixelConfig:
     hardware_error_check_ticks: int = 30
     limit_check_margin_rad: float = 0.35
     expected_model: int = ct.MODEL_NUMBER_XM430_W350
-    connect_attempts: int = 2
+    connect_attempts: int = 5
+    watchdog_s: float = WATCHDOG_S
+    expected_pose_rad: tuple[float, ...] | None = None
+    pose_tolerance_rad: float = 0.1
+    fix: bool = False
 
     def __post_init__(self) -> None:
         if self.read_mode not in ("sync", "fast"):
@@ -239,6 +371,14 @@ class DynamixelConfig:
             raise UserError("control_rate_hz must be > 0 and torque_off_timeout_s >= 0")
         if not self.latency_timer_ms >= 0:
             raise UserError("latency_timer_ms must be >= 0")
+        if self.watchdog_s:
+            try:
+                watchdog_units(self.watchdog_s)
+            except ValueError as err:
+                raise UserError(str(err)) from None
+        if self.expected_pose_rad is not None:
+            object.__setattr__(self, "expected_pose_rad",
+                               tuple(float(x) for x in self.expected_pose_rad))
 
     @property
     def control_period_s(self) -> float:
@@ -286,6 +426,9 @@ class DynamixelPlant:
         self.connected = False
         self.torque_on = False
         self.messages: list[str] = []
+        self.preflight: list = []
+        self.close_on_interrupt = True
+        self._quiet = False
         self._signals_installed: dict[int, object] = {}
         self._atexit = False
         self._reset_counters()
@@ -348,6 +491,7 @@ class DynamixelPlant:
             self.limiter.reset_counts()
             self._send_goals(targets)
             self._good_targets = targets.copy()
+            self._set_watchdog()
             self._torque(True)
         except BaseException:
             self.close()
@@ -355,6 +499,15 @@ class DynamixelPlant:
         self._t0 = time.perf_counter()
         return self._observation(np.zeros(self.n_joints, dtype=bool), stale=False,
                                  retries=0, failed_ids=(), timing=TickTiming())
+
+    def _set_watchdog(self) -> None:
+        """Bus Watchdog(98): cleared (0, which also clears a watchdog error a killed run
+        left), then ``watchdog_s`` in 20 ms units on every servo."""
+        units = watchdog_units(self.config.watchdog_s) if self.config.watchdog_s else 0
+        for dxl_id in self.ids:
+            self._write_value(dxl_id, ct.BUS_WATCHDOG, 0)
+            if units:
+                self._write_value(dxl_id, ct.BUS_WATCHDOG, units)
 
     def close(self) -> None:
         """Torque off on every servo, close the port (idempotent)."""
@@ -428,9 +581,37 @@ class DynamixelPlant:
                                 cycle_s=cycle, wall_time_s=t_start - self._t0)
             return self._observation(mask, stale=not reading.ok, retries=retries,
                                      failed_ids=failed_ids, timing=timing)
-        except BaseException:  # Ctrl-C, a bus fault, a bug: torque off, then re-raise
+        except KeyboardInterrupt:
+            # Ctrl-C: torque off now, unless the caller sits the robot down first
+            # (HardwarePlant sets close_on_interrupt = False and closes after the sit)
+            if self.close_on_interrupt:
+                self.close()
+            raise
+        except (OSError, _serial_error()) as err:  # the adapter is gone (unplugged, ...)
+            self._quiet = True      # the fault's line says it all
+            try:
+                self.close()
+            finally:
+                self._quiet = False
+            self.safe_state = SAFE_TORQUE_OFF
+            line = (f"lost the bus on {cfg.port} ({_one_line(err)}); torque off could not "
+                    f"be confirmed: switch the servo power off")
+            self.messages.append(f"locoadapt: {line}")
+            raise BusFault(line) from None
+        except BaseException:  # a bus fault, a bug: torque off, then re-raise
             self.close()
             raise
+
+    def leave_hold(self) -> bool:
+        """Back to normal operation after a ``hold`` that lost replies only (no hardware
+        error), e.g. to sit the robot down; returns whether it did. If the bus fails
+        again, the plant holds again and the timeout turns torque off."""
+        if self.safe_state != SAFE_HOLD or self.hardware_errors or not self.torque_on:
+            return False
+        self.safe_state = SAFE_OK
+        self.hold_ticks = self.failed_ticks = 0
+        self._streak = []
+        return True
 
     def move_to(self, target_rad: np.ndarray, duration_s: float, pacer=None):
         """Ramp the targets from the present position to ``target_rad`` over
@@ -528,29 +709,71 @@ class DynamixelPlant:
                 f"({ct.MODEL_NAMES.get(model, 'unknown')}), expected {cfg.expected_model} "
                 f"({ct.MODEL_NAMES.get(cfg.expected_model, '?')})")
         for dxl_id in self.ids:
-            mode = self._read_byte(dxl_id, ct.OPERATING_MODE)
-            if mode != ct.OperatingMode.POSITION:
-                name = (ct.OperatingMode(mode).name.lower().replace("_", " ")
-                        if mode in ct.OperatingMode._value2member_map_ else "unknown")
-                raise UserError(
-                    f"{self.calibration.label(dxl_id)} is in operating mode {mode} ({name}), "
-                    f"expected 3 (position control); set it with Dynamixel Wizard")
             bits = self._read_byte(dxl_id, ct.HARDWARE_ERROR_STATUS)
             if bits:
-                raise UserError(
-                    f"{self.calibration.label(dxl_id)} reports a hardware error "
-                    f"(0x{bits:02X}: {ct.describe_hardware_error(bits)}); power-cycle or "
-                    f"reboot it first")
+                raise BusFault(
+                    f"{self.calibration.label(dxl_id)} reports hardware error 0x{bits:02X} "
+                    f"({ct.describe_hardware_error(bits)}); torque stays off: fix the cause, "
+                    f"then `locoadapt servo reboot --port {cfg.port} --ids {dxl_id}`")
+        self.preflight = run_preflight(self._read_value, self._write_value, self.calibration,
+                                       self.limiter.limits, cfg.baud, fix=cfg.fix)
+        failed = [f for f in self.preflight if not f.fixed]
+        for f in self.preflight:
+            if f.fixed:
+                self._say(f"locoadapt: preflight: {self.calibration.label(f.dxl_id)}: "
+                          f"{f.check}: {f.text}: fixed")
+        if failed:
+            f = failed[0]
+            more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
+            fix = ("`--fix` writes the right values" if f.writes else
+                   "no write fixes it: check the servo with DYNAMIXEL Wizard")
+            raise UserError(f"preflight check {f.check} failed: "
+                            f"{self.calibration.label(f.dxl_id)}: {f.text}{more}; {fix} "
+                            f"(`locoadapt servo check --port {cfg.port} --fix`)")
 
-    def _read_byte(self, dxl_id: int, entry: ct.Entry) -> int:
+    def _read_value(self, dxl_id: int, entry: ct.Entry) -> int:
+        """One control-table value, retried ``connect_attempts`` times (UserError)."""
+        read = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx,
+                4: self.ph.read4ByteTxRx}[entry.size]
         for _ in range(self.config.connect_attempts):
-            value, result, _ = self.ph.read1ByteTxRx(self.port, dxl_id, entry.address)
+            self._free_port()
+            value, result, _ = read(self.port, dxl_id, entry.address)
             if result == sdk.COMM_SUCCESS:
-                return value
+                return ct.to_signed(value, entry.size) if entry.signed else value
         raise UserError(f"{self.calibration.label(dxl_id)}: cannot read {entry.name} "
                         f"({describe_result(result)})")
 
+    def _write_value(self, dxl_id: int, entry: ct.Entry, value: int) -> None:
+        """One confirmed write (UserError naming the servo if it is refused)."""
+        write = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
+                 4: self.ph.write4ByteTxRx}[entry.size]
+        raw = int(value) & ((1 << (8 * entry.size)) - 1)
+        for _ in range(self.config.connect_attempts):
+            self._free_port()
+            result, error = write(self.port, dxl_id, entry.address, raw)
+            if result == sdk.COMM_SUCCESS and not (error & 0x7F):
+                return
+        raise UserError(f"{self.calibration.label(dxl_id)}: cannot write {entry.name} = "
+                        f"{value} ({describe_result(result)}, error 0x{error:02X})")
+
+    def _read_byte(self, dxl_id: int, entry: ct.Entry) -> int:
+        return self._read_value(dxl_id, entry)
+
     def _check_positions(self) -> None:
+        expected = self.config.expected_pose_rad
+        if expected is not None:
+            tol = self.config.pose_tolerance_rad
+            off = self._last_pos - np.asarray(expected, dtype=float)
+            bad = np.flatnonzero(np.abs(off) > tol)
+            if len(bad):
+                j = int(bad[np.argmax(np.abs(off[bad]))])
+                jc = self.calibration.joints[j]
+                raise UserError(
+                    f"{self.calibration.label(jc.id)} reads {self._last_pos[j]:+.3f} rad, "
+                    f"{off[j]:+.3f} rad from the expected start pose ({expected[j]:+.3f}; "
+                    f"tolerance {tol:g} rad){_more(len(bad))}: the calibration does not "
+                    f"match the robot, or the robot is not in the start pose (check id, "
+                    f"direction and offset_rad with `locoadapt servo read`)")
         lim = self.limiter.limits
         margin = self.config.limit_check_margin_rad
         below = self._last_pos < lim.lower_rad - margin
@@ -702,8 +925,8 @@ class DynamixelPlant:
             else:
                 failed.append(dxl_id)
                 if on:
-                    raise UserError(f"{self.calibration.label(dxl_id)}: cannot enable torque "
-                                    f"({describe_result(result)}, error 0x{error:02X})")
+                    raise BusFault(f"{self.calibration.label(dxl_id)}: cannot enable torque "
+                                   f"({describe_result(result)}, error 0x{error:02X})")
         self.torque_on = on and not failed
         return failed
 
@@ -722,7 +945,9 @@ class DynamixelPlant:
             g.txPacket()
             failed = self._torque(False)
         except Exception as err:  # the port itself is gone
-            self._say(f"locoadapt: torque off failed on {self.config.port}: {_one_line(err)}")
+            if not self._quiet:
+                self._say(f"locoadapt: torque off failed on {self.config.port}: "
+                          f"{_one_line(err)}")
             self.torque_on = False
             return
         if failed:
@@ -763,6 +988,10 @@ class DynamixelPlant:
             except (ValueError, OSError, TypeError):
                 pass
         self._signals_installed.clear()
+
+
+def _more(n: int) -> str:
+    return f" ({n - 1} more joint{'s' if n > 2 else ''} off too)" if n > 1 else ""
 
 
 def _raise_keyboard_interrupt(signum, frame):

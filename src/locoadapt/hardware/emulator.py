@@ -22,8 +22,10 @@ Physics, behind one small interface (:class:`Physics`):
   simulation, and the body position is logged (:meth:`BusEmulator.body_log`) so that a
   test can measure walking speed. The simulation starts when torque is first enabled
   (until then the robot hangs in the scene's hold weld, which the simulation releases
-  1 s later). Limitation: a servo with torque off is not limp here; it holds its present
-  position.
+  1 s later). A servo with torque off is limp: its simulated target follows the joint,
+  so it gives no holding torque and the body falls (the model's back-EMF damping stays,
+  so it sinks a little slower than a coasting motor would). Torque switches are logged
+  with the body height (:meth:`BusEmulator.torque_log`).
 
 Servo angles map to joint angles through a :class:`~locoadapt.hardware.calibration.
 Calibration` (the default: IDs 1..18 in joint order, direction +1, offset 0).
@@ -50,8 +52,18 @@ Fault injection (:class:`FaultConfig` at start, or the ``drop_next`` / ``corrupt
 Optional ``wire_timing`` delays each reply by the bytes' transmission time at the baud rate
 (10 bits per byte), as a real bus would; by default the pty answers as fast as it can.
 
-Not modelled: Return Delay Time(9) (the table shows the factory 250 = 500 us, replies are
-not delayed by it), profiles, the indirect address area, bulk read/write, baud rate mismatch.
+The servos start configured as docs/real_robot.md requires (Return Delay Time(9) 0, Baud
+Rate(8) at ``baud``; ``return_delay_time=250`` gives the factory value). Return Delay Time
+delays each reply by 2 us per unit, as the firmware does.
+
+Bus Watchdog(98), as the e-manual describes it: with a value of 1..127 (20 ms units) and
+torque on, a servo that receives no instruction packet for that long stops (its goal
+becomes its present position), Bus Watchdog reads -1 (255) and the goal values turn
+read-only (a write is answered with a Data Range error) until Bus Watchdog is written 0.
+The firmware keeps torque on (the servo holds where it stopped); the serving thread
+wakes for the watchdog's deadline, so it trips within a few ms of it.
+
+Not modelled: profiles, the indirect address area, bulk read/write, baud rate mismatch.
 
 :class:`BusEmulator` serves from a background thread of the calling process (run-time fault
 injection available); :class:`EmulatorProcess` runs it in its own process (no shared
@@ -153,6 +165,8 @@ class EmulatorConfig:
             (``mujoco`` mode always starts at the simulation's standing pose).
         servo_model: servo model options (``servo`` mode).
         mujoco_rate_hz: simulation stepping rate (``mujoco`` mode).
+        return_delay_time: Return Delay Time(9) of every servo at start (2 us units; the
+            factory value is 250).
         body_log_length: body positions kept (``mujoco`` mode).
         faults: faults injected from the start.
     """
@@ -170,6 +184,7 @@ class EmulatorConfig:
     mujoco_rate_hz: float = 240.0
     body_log_length: int = 200_000
     faults: FaultConfig = field(default_factory=FaultConfig)
+    return_delay_time: int = 0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -182,6 +197,24 @@ class EmulatorConfig:
             raise ValueError("time_scale must be > 0")
         if self.baud not in ct.BAUD_TO_VALUE:
             raise ValueError(f"baud {self.baud} is not an XM430 rate {sorted(ct.BAUD_TO_VALUE)}")
+        if not 0 <= self.return_delay_time <= 254:
+            raise ValueError("return_delay_time must be 0..254")
+        if self.mode == "mujoco" and len(ids) != _robot.N_JOINTS and self.calibration is None:
+            raise ValueError(f"mujoco mode drives the {_robot.N_JOINTS} joints of MORF: "
+                             f"needs {_robot.N_JOINTS} IDs, got {len(ids)}")
+        f = self.faults
+        named = ([("fault_ids", i) for i in (f.fault_ids or ())]
+                 + [("silent", i) for i, _ in f.silent]
+                 + [("hardware_errors", i) for i, _, _ in f.hardware_errors])
+        for what, i in named:
+            if i not in ids:
+                raise ValueError(f"{what}: servo {i} is not on the emulated bus (IDs "
+                                 f"{_id_text(ids)})")
+
+
+def _id_text(ids: Sequence[int]) -> str:
+    s = sorted(ids)
+    return f"{s[0]}..{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
 
 
 # --- physics -----------------------------------------------------------------------------
@@ -305,7 +338,7 @@ class MujocoPhysics(Physics):
             with self._lock:
                 held = ~self._torque_on
                 goal = self._goal.copy()
-                goal[held] = self._pos[held]  # torque off: hold where it is (not limp)
+                goal[held] = self._pos[held]  # torque off: the target follows (limp)
             joint_targets = self._dir * (goal[self._joint_servo] - self._off)
             state = self.robot.step(joint_targets)
             with self._lock:
@@ -370,8 +403,11 @@ class _Servo:
         self.put(ct.BAUD_RATE, ct.BAUD_TO_VALUE[config.baud])
         self.put(ct.PRESENT_INPUT_VOLTAGE, PRESENT_VOLTAGE_UNITS)
         self.put(ct.PRESENT_TEMPERATURE, PRESENT_TEMPERATURE_C)
+        self.put(ct.RETURN_DELAY_TIME, config.return_delay_time)
         self.silent = False
         self.shutdown = False
+        self.heard_at = 0.0
+        """Emulated time of the last instruction packet (the bus watchdog's reference)."""
 
     @property
     def id(self) -> int:
@@ -398,6 +434,15 @@ _TORQUE_ADDR = ct.TORQUE_ENABLE.address
 _SRL_ADDR = ct.STATUS_RETURN_LEVEL.address
 _ID_ADDR = ct.ID.address
 _MOVING_THR_ADDR = ct.MOVING_THRESHOLD.address
+_RDT_ADDR = ct.RETURN_DELAY_TIME.address
+_BW_ADDR = ct.BUS_WATCHDOG.address
+WATCHDOG_UNIT_S = 0.020
+"""Bus Watchdog(98) unit (e-manual: 20 ms)."""
+WATCHDOG_ERROR = 0xFF
+"""Bus Watchdog(98) after it tripped: -1 as a signed byte."""
+RETURN_DELAY_UNIT_S = 2e-6
+"""Return Delay Time(9) unit (e-manual: 2 us)."""
+_GOAL_ENTRIES = (ct.GOAL_PWM, ct.GOAL_CURRENT, ct.GOAL_VELOCITY, ct.GOAL_POSITION)
 _MIN_POS_ADDR = ct.MIN_POSITION_LIMIT.address
 _MAX_POS_ADDR = ct.MAX_POSITION_LIMIT.address
 _ENTRY_OF = [None] * ct.TABLE_SIZE
@@ -463,6 +508,9 @@ class BusEmulator:
         self._stopping = threading.Event()
         self._port = ""
         self.error: BaseException | None = None
+        self._torque_events: list[tuple[float, int, bool, float]] = []
+        self.watchdog_trips: list[tuple[float, int]] = []
+        """(emulated time, servo ID) of every bus watchdog that tripped."""
 
     def _make_physics(self) -> Physics:
         cfg = self.config
@@ -600,6 +648,10 @@ class BusEmulator:
             while not self._stopping.is_set():
                 timeout = IDLE_SYNC_S if not pending else max(
                     0.0, pending[0][0] - time.perf_counter())
+                with self._lock:
+                    due = self._watchdog_due()
+                if due is not None:
+                    timeout = min(timeout, max(0.0, (due - self.now()) / self._clock.scale))
                 ready, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
                 if self._wake_r in ready:
                     break
@@ -624,6 +676,7 @@ class BusEmulator:
                     # the next packet does not pay for a long backlog
                     with self._lock:
                         self.physics.sync(self.now())
+                        self._check_watchdogs(self.now())
                 self._flush_due()
         except BaseException as err:  # surfaced to tests through .error
             self.error = err
@@ -685,8 +738,46 @@ class BusEmulator:
             s.put(ct.PRESENT_TEMPERATURE, OVERHEATED_TEMPERATURE_C)
         if bits & s.get(ct.SHUTDOWN):
             s.shutdown = True
+            if s.get(ct.TORQUE_ENABLE):
+                self._log_torque(s, False)
             s.put(ct.TORQUE_ENABLE, 0)
             self.physics.set_torque(s.index, False)
+
+    def _watchdog_due(self) -> float | None:
+        """Emulated time at which the next bus watchdog trips (None: none armed)."""
+        due = None
+        for s in self._servos:
+            units = s.table[_BW_ADDR]
+            if 1 <= units <= 127 and s.table[_TORQUE_ADDR]:
+                t = s.heard_at + units * WATCHDOG_UNIT_S
+                due = t if due is None or t < due else due
+        return due
+
+    def _check_watchdogs(self, now: float) -> None:
+        """Trip every armed watchdog whose servo heard nothing for its time: the servo
+        stops where it is, Bus Watchdog reads -1, goals turn read-only."""
+        for s in self._servos:
+            units = s.table[_BW_ADDR]
+            if (1 <= units <= 127 and s.table[_TORQUE_ADDR]
+                    and now - s.heard_at > units * WATCHDOG_UNIT_S):
+                self.physics.sync(now)
+                pos = float(self.physics.present()[0][s.index])
+                s.put(ct.GOAL_POSITION, int(ct.rad_to_counts(pos)))
+                self.physics.set_goal(s.index, float(ct.counts_to_rad(
+                    ct.rad_to_counts(pos))))
+                s.table[_BW_ADDR] = WATCHDOG_ERROR
+                self.watchdog_trips.append((now, s.id))
+
+    def _log_torque(self, s: _Servo, on: bool) -> None:
+        log = self.physics.body_log()
+        z = float(log[-1, 3]) if len(log) else float("nan")
+        self._torque_events.append((self.now(), s.id, bool(on), z))
+
+    def torque_log(self) -> list[tuple[float, int, bool, float]]:
+        """(emulated time, servo ID, torque on, body height m or NaN) of every change of
+        Torque Enable (writes, shutdowns, reboots), oldest first."""
+        with self._lock:
+            return list(self._torque_events)
 
     def _handle(self, packet) -> list[tuple[float, bytes]]:
         """Execute one instruction; returns the status packets to send, with delays."""
@@ -694,6 +785,10 @@ class BusEmulator:
         self.stats.packets_in += 1
         self._apply_timed_faults(now)
         self.physics.sync(now)
+        if isinstance(packet, pr.InstructionPacket):
+            self._check_watchdogs(now)  # a packet late for its watchdog comes too late
+            for s in self._servos:
+                s.heard_at = now
         if isinstance(packet, pr.CorruptPacket):
             self.stats.corrupt_in += 1
             s = self._by_id.get(packet.id)
@@ -770,16 +865,22 @@ class BusEmulator:
             return self._status(s, pr.ErrorNumber.DATA_LENGTH) if s is not None else []
 
     def _reboot(self, s: _Servo) -> None:
+        if s.get(ct.TORQUE_ENABLE):
+            self._log_torque(s, False)
         s.put(ct.HARDWARE_ERROR_STATUS, 0)
         s.put(ct.TORQUE_ENABLE, 0)
         s.put(ct.PRESENT_INPUT_VOLTAGE, PRESENT_VOLTAGE_UNITS)
         s.put(ct.PRESENT_TEMPERATURE, PRESENT_TEMPERATURE_C)
         s.shutdown = False
+        if s.get(ct.BUS_WATCHDOG) == WATCHDOG_ERROR:
+            s.put(ct.BUS_WATCHDOG, 0)
         self.physics.set_torque(s.index, False)
 
     def _write_table(self, s: _Servo, address: int, data: bytes) -> int:
         """Apply a write; returns the error number for the status packet."""
         if address == _GOAL_ADDR and len(data) == 4:  # the 60 Hz path
+            if s.table[_BW_ADDR] == WATCHDOG_ERROR:
+                return pr.ErrorNumber.DATA_RANGE  # goals are read-only after the watchdog
             v = _I32.unpack_from(data)[0]
             if not (_U32.unpack_from(s.table, _MIN_POS_ADDR)[0] <= v
                     <= _U32.unpack_from(s.table, _MAX_POS_ADDR)[0]):
@@ -808,6 +909,10 @@ class BusEmulator:
         for e, v in values:  # validate everything before changing anything
             if e is ct.TORQUE_ENABLE and v not in (0, 1):
                 return pr.ErrorNumber.DATA_RANGE
+            if e is ct.BUS_WATCHDOG and v > 127:
+                return pr.ErrorNumber.DATA_RANGE
+            if e in _GOAL_ENTRIES and s.table[_BW_ADDR] == WATCHDOG_ERROR:
+                return pr.ErrorNumber.DATA_RANGE
             if e is ct.GOAL_POSITION and not (
                     s.get(ct.MIN_POSITION_LIMIT) <= v <= s.get(ct.MAX_POSITION_LIMIT)):
                 return pr.ErrorNumber.DATA_LIMIT
@@ -816,6 +921,8 @@ class BusEmulator:
             if e is ct.ID and (v > pr.MAX_ID or (v in self._by_id and v != s.id)):
                 return pr.ErrorNumber.DATA_RANGE
         for e, v in values:
+            if e is ct.TORQUE_ENABLE and bool(v) != bool(s.table[_TORQUE_ADDR]):
+                self._log_torque(s, bool(v))
             s.put(e, v)
             if e is ct.GOAL_POSITION:
                 self.physics.set_goal(s.index, float(ct.counts_to_rad(v)))
@@ -868,11 +975,12 @@ class BusEmulator:
             return []
         if s.table[_SRL_ADDR] < level:
             return []
+        rdt_s = s.table[_RDT_ADDR] * RETURN_DELAY_UNIT_S
         if not (self._drop_next or self._corrupt_next or self._delay_by_id or self._drop_p
                 or self._corrupt_p or self._delay_s):  # no fault configured: fast path
             self.stats.status_out += 1
-            return [(0.0, pr.status(s.table[_ID_ADDR], error | s.error_byte, params))]
-        delay = self._delay_by_id.get(s.id, 0.0)
+            return [(rdt_s, pr.status(s.table[_ID_ADDR], error | s.error_byte, params))]
+        delay = self._delay_by_id.get(s.id, 0.0) + rdt_s
         applies = self._fault_applies(s)
         if applies:
             delay += self._delay_s
@@ -972,15 +1080,25 @@ class EmulatorProcess:
 
 # --- command line ------------------------------------------------------------------------
 def parse_ids(text: str) -> tuple[int, ...]:
-    """'1-18' or '1,2,5-7' -> IDs."""
+    """'1-18' or '1,2,5-7' -> IDs (each 0..252, no repeats; ValueError otherwise)."""
     out: list[int] = []
     for part in text.split(","):
         part = part.strip()
         if "-" in part:
-            a, b = part.split("-", 1)
-            out += range(int(a), int(b) + 1)
+            a, b = (int(x) for x in part.split("-", 1))
+            for v in (a, b):
+                if not 0 <= v <= pr.MAX_ID:
+                    raise ValueError(f"servo ID {v} is outside 0..{pr.MAX_ID}")
+            if b < a:
+                raise ValueError(f"ID range {part} is empty")
+            out += range(a, b + 1)
         elif part:
-            out.append(int(part))
+            v = int(part)
+            if not 0 <= v <= pr.MAX_ID:
+                raise ValueError(f"servo ID {v} is outside 0..{pr.MAX_ID}")
+            out.append(v)
+    if len(set(out)) != len(out):
+        raise ValueError("an ID is listed twice")
     return tuple(out)
 
 
