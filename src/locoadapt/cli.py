@@ -168,15 +168,46 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--baud", type=_positive_int, default=1_000_000)
     sc.add_argument("--ids", type=_ids, default=None, help="IDs to ping, e.g. 1-18 "
                     "(default: a broadcast ping)")
+    sc.add_argument("--all-bauds", action="store_true",
+                    help="try every baud rate (new servos ship at 57,600)")
+    for name, text in (("read", "present position of every joint, through the calibration"),
+                       ("check", "preflight: operating mode, return delay time, limits, baud, "
+                                 "USB latency timer (--fix writes the right values)"),
+                       ("calibrate", "walk through the zero pose, write a calibration file"),
+                       ("reboot", "reboot servos (clears a hardware error; torque stays off)")):
+        sp = svsub.add_parser(name, help=text)
+        sp.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
+        sp.add_argument("--baud", type=_positive_int, default=1_000_000)
+        if name in ("read", "check"):
+            sp.add_argument("--calibration", type=_file_path, default=None,
+                            help="calibration JSON (default: IDs 1..18, +1, 0)")
+        if name == "check":
+            sp.add_argument("--fix", action="store_true",
+                            help="write the right values (EEPROM; torque goes off)")
+        if name == "calibrate":
+            sp.add_argument("--out", type=_file_path, required=True,
+                            help="calibration JSON to write")
+            sp.add_argument("--ids", type=_ids, default=None,
+                            help="the 18 servo IDs in joint order (default 1-18)")
+        if name == "reboot":
+            sp.add_argument("--ids", type=_ids, required=True, help="servos to reboot")
 
     rn = sub.add_parser("run", help="walk one robot: simulation, servo model or Dynamixel bus")
     rn.add_argument("--backend", choices=["sim", "servo-model", "dynamixel"], default="sim")
     rn.add_argument("--port", default=None, help="serial port of the bus (dynamixel)")
-    rn.add_argument("--baud", type=_positive_int, default=1_000_000)
+    rn.add_argument("--baud", type=_positive_int, default=None,
+                    help="bus baud rate (dynamixel; default 1,000,000)")
     rn.add_argument("--calibration", type=Path, default=None,
                     help="robot calibration JSON (joint -> servo ID, direction, zero offset)")
-    rn.add_argument("--latency-timer-ms", type=_non_negative_float, default=16.0,
-                    help="the USB adapter's latency timer (set it to 1 ms, see README)")
+    rn.add_argument("--latency-timer-ms", type=_non_negative_float, default=None,
+                    help="the USB adapter's latency timer where sysfs has none (default "
+                    "16 ms; set it to 1 ms, see README)")
+    rn.add_argument("--no-sit", action="store_true", help="torque off where the legs are "
+                    "at the end (legs-in-the-air bench test), instead of sitting down")
+    rn.add_argument("--start-pose", choices=["stand", "rest", "any"], default="stand",
+                    help="the pose the connect check expects (dynamixel; 0.1 rad tolerance)")
+    rn.add_argument("--fix", action="store_true",
+                    help="write the right servo settings where a preflight check fails")
     rn.add_argument("--weights", type=str, default=None, help="weights file/dir; default shipped")
     rn.add_argument("--controller", choices=["dil", "fixed"], default="dil")
     rn.add_argument("--frequency", type=_positive_float, default=0.30,
@@ -205,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
                     metavar="ID:NAME[@S]", help="hardware error bits NAME (overload, "
                     "overheating, voltage, shock, encoder; joined by +) on servo ID")
     em.add_argument("--seed", type=_non_negative_int, default=0)
+    em.add_argument("--return-delay-time", type=_non_negative_int, default=0,
+                    help="Return Delay Time(9) of every servo (2 us units; factory 250)")
 
     ps = sub.add_parser("physics-study", help="physics settings: speed against fidelity "
                         "(measured: about 12 min)")
@@ -729,10 +762,35 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _servo(args: argparse.Namespace) -> int:
-    from locoadapt.hardware.cli import servo_scan
+def _hardware_fault(run):
+    """Run ``run()``; a hardware fault is one line and its own exit status (3)."""
+    from locoadapt.hardware.safety import HARDWARE_FAULT_EXIT, HardwareFault
 
-    return servo_scan(args.port, args.baud, args.ids)
+    try:
+        return run()
+    except HardwareFault as err:
+        print(f"locoadapt: hardware fault: {err}", file=sys.stderr)
+        return HARDWARE_FAULT_EXIT
+
+
+def _servo(args: argparse.Namespace) -> int:
+    from locoadapt.hardware import cli as hw
+
+    commands = {
+        "scan": lambda: hw.servo_scan(args.port, args.baud, args.ids,
+                                      all_bauds=args.all_bauds),
+        "read": lambda: hw.servo_read(args.port, args.baud, args.calibration),
+        "check": lambda: hw.servo_check(args.port, args.baud, args.calibration, args.fix),
+        "calibrate": lambda: hw.servo_calibrate(args.port, args.out, args.baud, args.ids),
+        "reboot": lambda: hw.servo_reboot(args.port, args.ids, args.baud),
+    }
+    if args.servo_command == "calibrate":
+        _out_file(args.out, "--out", ".json")
+    if args.servo_command in ("read", "check") and args.calibration is not None:
+        from locoadapt.hardware.calibration import Calibration
+
+        Calibration.load(args.calibration)        # validated before the bus is opened
+    return _hardware_fault(commands[args.servo_command])
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -740,10 +798,17 @@ def _run(args: argparse.Namespace) -> int:
     from locoadapt.experiments.run_robot import RunConfig, run_robot
 
     if args.backend != "dynamixel":
-        for option, value in (("--port", args.port), ("--calibration", args.calibration)):
+        for option, value in (("--port", args.port), ("--calibration", args.calibration),
+                              ("--latency-timer-ms", args.latency_timer_ms),
+                              ("--baud", args.baud),
+                              ("--start-pose", None if args.start_pose == "stand" else 1),
+                              ("--fix", args.fix or None)):
             if value is not None:
                 raise UserError(f"{option}: only with --backend dynamixel (the {args.backend} "
                                 "backend has no bus)")
+    if args.backend == "sim" and args.no_sit:
+        raise UserError("--no-sit: only with a hardware backend (the sim backend has no "
+                        "sit-down)")
     _out_file(args.log, "--log", ".csv")
     _check_frequency(args.frequency, True, "; the controller runs the DIL in both modes")
     realtime = args.realtime or args.backend != "sim"
@@ -752,12 +817,29 @@ def _run(args: argparse.Namespace) -> int:
                       1, extra_s=ticks_s if realtime else 0.0)
     cfg = RunConfig(backend=args.backend,
                     controller=ControllerSpec(args.controller == "dil", args.frequency),
-                    seconds=args.seconds, port=args.port, baud=args.baud,
+                    seconds=args.seconds, port=args.port,
+                    baud=1_000_000 if args.baud is None else args.baud,
                     calibration=args.calibration, latency_timer_ms=args.latency_timer_ms,
-                    realtime=args.realtime, log=args.log)
-    summary = run_robot(cfg, _weights(args.weights))
+                    realtime=args.realtime, log=args.log, sit=not args.no_sit,
+                    start_pose=args.start_pose, fix=args.fix)
+    summary = _hardware_fault(lambda: run_robot(cfg, _weights(args.weights)))
+    if isinstance(summary, int):
+        return summary
     for k, v in summary.items():
         print(f"{k}: {v}")
+    timing = summary.get("timing")
+    if timing and timing["warning"]:
+        print(f"locoadapt: warning: {timing['late_ticks']} of {timing['ticks']} ticks were "
+              f"late by more than half a tick (p99 {timing['lateness_p99_ms']:g} ms, max "
+              f"{timing['lateness_max_ms']:g} ms, {timing['skipped_ticks']} skipped): the "
+              f"computer cannot keep 60 Hz (see docs/real_robot.md, Loop timing)",
+              file=sys.stderr)
+    if "fault" in summary:
+        from locoadapt.hardware.safety import HARDWARE_FAULT_EXIT
+
+        print(f"locoadapt: hardware fault: {summary['fault']}; torque is off",
+              file=sys.stderr)
+        return HARDWARE_FAULT_EXIT
     return 0 if summary["safe_state"] == "ok" else 1
 
 
@@ -767,7 +849,8 @@ def _emulate(args: argparse.Namespace) -> int:
     return emulate(args.mode, args.ids, baud=args.baud, time_scale=args.time_scale,
                    wire_timing=args.wire_timing, drop=args.drop, corrupt=args.corrupt,
                    delay_ms=args.delay_ms, fault_ids=args.fault_ids, silent=args.silent,
-                   hw_errors=args.hw_error, seed=args.seed)
+                   hw_errors=args.hw_error, seed=args.seed,
+                   return_delay_time=args.return_delay_time)
 
 
 def _physics_study(args: argparse.Namespace) -> int:

@@ -54,7 +54,8 @@ def test_mujoco_mode_joints_follow_the_commands(make_emulator):
     cmd[:, ft] += 0.15 * np.sin(2 * np.pi * t)[:, None]
     meas = np.empty_like(cmd)
     plant = DynamixelPlant(DynamixelConfig(emu.port, control_rate_hz=rate,
-                                           latency_timer_ms=TEST_LATENCY_MS))
+                                           latency_timer_ms=TEST_LATENCY_MS,
+                                           watchdog_s=1.0))  # emulated s; robust to load
     with plant:
         obs = plant.reset()
         assert np.allclose(obs.joint_pos, _robot.STANDING_POSE_RAD, atol=0.01)

@@ -38,6 +38,8 @@ def make_plant(emu, messages=None, calibration=None, **kw) -> DynamixelPlant:
     kw.setdefault("latency_timer_ms", TEST_LATENCY_MS)
     kw.setdefault("control_rate_hz", 20.0)
     kw.setdefault("torque_off_timeout_s", 0.3)  # 6 ticks at 20 Hz
+    kw.setdefault("watchdog_s", 1.0)  # the watchdog's own tests set it; a loaded machine
+    #                                   may stall an unpaced loop for 0.1 s
     log = messages.append if messages is not None else (lambda line: None)
     return DynamixelPlant(DynamixelConfig(emu.port, **kw), calibration=calibration, log=log)
 

@@ -35,7 +35,12 @@ import numpy as np
 from locoadapt.episode import make_controller, run_episode
 from locoadapt.errors import UserError
 from locoadapt.experiments.course import ControllerSpec
-from locoadapt.hardware.safety import MAX_JOINT_SPEED_RADPS, REST_POSE_RAD, RateLimiter
+from locoadapt.hardware.safety import (
+    MAX_JOINT_SPEED_RADPS,
+    REST_POSE_RAD,
+    WATCHDOG_S,
+    RateLimiter,
+)
 from locoadapt.io import atomic_writer
 from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
@@ -74,6 +79,7 @@ class RunConfig:
         sit: sit down in the rest pose before torque off (hardware plants).
         start_pose: one of :data:`START_POSES` (``dynamixel``).
         fix: write the right values where a preflight check fails (``dynamixel``).
+        watchdog_s: the servos' Bus Watchdog (s of robot time; ``dynamixel``).
         log: per-tick CSV log (None: no log).
     """
 
@@ -90,6 +96,7 @@ class RunConfig:
     sit: bool = True
     start_pose: str = "stand"
     fix: bool = False
+    watchdog_s: float = WATCHDOG_S
     log: Path | None = None
 
     def __post_init__(self) -> None:
@@ -130,7 +137,8 @@ def _plant(cfg: RunConfig, robot, on_tick):
         plant = DynamixelPlant(DynamixelConfig(
             cfg.port, baud=check_baud(cfg.baud), control_rate_hz=wall_rate,
             latency_timer_ms=_latency_timer_ms(cfg),
-            expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix),
+            expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix,
+            watchdog_s=cfg.watchdog_s * cfg.time_scale),  # the servos' (emulated) time
             calibration=calibration)
     return HardwarePlant(plant, robot, Pacer(wall_rate), ramp_s=cfg.ramp_s, sit=cfg.sit,
                          on_tick=on_tick)

@@ -1,10 +1,11 @@
-"""Plain functions behind the hardware commands (``locoadapt servo scan``,
-``locoadapt emulate``); the argument parsing lives in ``locoadapt.cli``.
+"""Plain functions behind the hardware commands (``locoadapt servo scan|read|calibrate|
+check|reboot``, ``locoadapt emulate``); the argument parsing lives in ``locoadapt.cli``.
 
 Each returns an exit status and prints to ``out`` (default stdout). Bad input (a port that
-does not open, an unsupported baud rate, bad fault options) raises
+does not open or is in use, an unsupported baud rate, bad fault options) raises
 :class:`~locoadapt.errors.UserError`, which ``locoadapt.cli`` prints on one line with
-exit status 2.
+exit status 2; a hardware fault raises :class:`~locoadapt.hardware.safety.HardwareFault`
+(exit status :data:`~locoadapt.hardware.safety.HARDWARE_FAULT_EXIT`, 3).
 """
 
 from __future__ import annotations
@@ -13,22 +14,246 @@ import sys
 import threading
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
 from locoadapt.errors import UserError
 from locoadapt.hardware import control_table as ct
 
 
 def servo_scan(port: str, baud: int = 1_000_000, ids: Iterable[int] | None = None,
-               out=None, latency_timer_ms: float = 16.0) -> int:
-    """Print the servos found on ``port`` (ID, model, firmware, hardware error).
+               out=None, latency_timer_ms: float = 16.0, all_bauds: bool = False) -> int:
+    """Print the servos found on ``port`` (ID, model, firmware, hardware error); with
+    ``all_bauds`` at every baud rate the SDK can set (new servos ship at 57,600).
 
     Returns 0 when at least one servo answered, 1 when none did.
     """
+    from locoadapt.hardware.dynamixel import SDK_BAUD_RATES
     from locoadapt.hardware.scan import format_scan, scan
 
     out = out or sys.stdout
-    servos = scan(port, baud, ids, latency_timer_ms=latency_timer_ms)
-    print(format_scan(servos, port, baud), file=out, flush=True)
-    return 0 if servos else 1
+    found = 0
+    for rate in (SDK_BAUD_RATES if all_bauds else (baud,)):
+        servos = scan(port, rate, ids, latency_timer_ms=latency_timer_ms)
+        found += len(servos)
+        if servos or not all_bauds:
+            print(format_scan(servos, port, rate), file=out, flush=True)
+    if all_bauds and not found:
+        print(f"0 servo(s) on {port} at any of "
+              f"{', '.join(f'{b:,}' for b in SDK_BAUD_RATES)} baud", file=out, flush=True)
+    return 0 if found else 1
+
+
+class Bus:
+    """A port and the SDK's packet handler, with retried reads and confirmed writes, for
+    the one-shot servo commands (read, calibrate, check, reboot)."""
+
+    def __init__(self, port: str, baud: int, latency_timer_ms: float = 16.0,
+                 attempts: int = 5) -> None:
+        from locoadapt.hardware.dynamixel import PROTOCOL_VERSION, open_port, require_sdk
+
+        self.sdk = require_sdk()
+        self.name, self.attempts = port, attempts
+        self.port = open_port(port, baud, latency_timer_ms)
+        self.ph = self.sdk.PacketHandler(PROTOCOL_VERSION)
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.port.closePort()
+
+    def ping(self, dxl_id: int) -> int | None:
+        """Model number, None if the servo does not answer."""
+        for _ in range(self.attempts):
+            model, result, _ = self.ph.ping(self.port, dxl_id)
+            if result == self.sdk.COMM_SUCCESS:
+                return int(model)
+        return None
+
+    def read(self, dxl_id: int, entry: ct.Entry) -> int:
+        from locoadapt.hardware.dynamixel import describe_result
+
+        result = 0
+        for k in range(self.attempts):
+            if k:
+                self.port.clearPort()   # a late reply of the last try must not count
+            data, result, _ = self.ph.readTxRx(self.port, dxl_id, entry.address, entry.size)
+            if result == self.sdk.COMM_SUCCESS and len(data) == entry.size:
+                return ct.decode_value(entry, bytes(data), 0)
+            result = result if result != self.sdk.COMM_SUCCESS else -3002
+        raise UserError(f"servo {dxl_id}: cannot read {entry.name} on {self.name} "
+                        f"({describe_result(result)})")
+
+    def write(self, dxl_id: int, entry: ct.Entry, value: int) -> None:
+        from locoadapt.hardware.dynamixel import describe_result
+
+        fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
+              4: self.ph.write4ByteTxRx}[entry.size]
+        raw = int(value) & ((1 << (8 * entry.size)) - 1)
+        result = error = 0
+        for _ in range(self.attempts):
+            result, error = fn(self.port, dxl_id, entry.address, raw)
+            if result == self.sdk.COMM_SUCCESS and not (error & 0x7F):
+                return
+        raise UserError(f"servo {dxl_id}: cannot write {entry.name} = {value} on "
+                        f"{self.name} ({describe_result(result)}, error 0x{error:02X})")
+
+    def require(self, ids: Iterable[int]) -> None:
+        """Every one of ``ids`` answers a ping (UserError naming the missing ones)."""
+        missing = [i for i in ids if self.ping(i) is None]
+        if missing:
+            raise UserError(f"{len(missing)} servo(s) do not answer on {self.name}: "
+                            f"{', '.join(map(str, missing[:8]))}"
+                            f"{' ...' if len(missing) > 8 else ''} (check power, wiring, "
+                            f"--baud and the calibration)")
+
+
+def _calibration(path):
+    from locoadapt.hardware.calibration import Calibration
+
+    return Calibration.default() if path is None else Calibration.load(path)
+
+
+def servo_read(port: str, baud: int = 1_000_000, calibration=None, out=None) -> int:
+    """Print each joint's servo, Present Position (counts) and angle (servo and joint,
+    rad and degrees, through the calibration); also the hardware error status."""
+    import math
+
+    out = out or sys.stdout
+    cal = _calibration(calibration)
+    with Bus(port, baud) as bus:
+        bus.require(cal.ids)
+        counts = [bus.read(j.id, ct.PRESENT_POSITION) for j in cal.joints]
+        errors = [bus.read(j.id, ct.HARDWARE_ERROR_STATUS) for j in cal.joints]
+    joint = cal.counts_to_joint(counts)
+    print(f"{'joint':<6} {'id':>3} {'counts':>6} {'servo_rad':>9} {'joint_rad':>9} "
+          f"{'joint_deg':>9}  hardware error", file=out)
+    for j, c, q, e in zip(cal.joints, counts, joint, errors, strict=True):
+        servo = float(ct.counts_to_rad(c))
+        print(f"{j.joint:<6} {j.id:>3} {c:>6} {servo:>+9.4f} {q:>+9.4f} "
+              f"{math.degrees(q):>+9.2f}  {ct.describe_hardware_error(e)}", file=out)
+    out.flush()
+    return 0
+
+
+CALIBRATION_SECOND_POSE_RAD = {"tc": 0.35, "cf": 0.35, "ft": -1.75}
+"""The second pose of ``servo calibrate`` (rad, per joint type): each foot swung forward
+by 20 degrees, the femur lifted 20 degrees, the tibia folded down 100 degrees (the standing
+pose with the TC forward). Every joint moves at least 0.35 rad from the zero pose, so the
+direction of each servo shows."""
+
+
+def servo_calibrate(port: str, out_path, baud: int = 1_000_000, ids=None, out=None,
+                    ask=input) -> int:
+    """Walk the user through the calibration and write the file (validated, atomically).
+
+    1. torque off (the legs move by hand); every servo of ``ids`` (default 1..18 in joint
+       order) must answer;
+    2. the zero pose (every joint at 0: TC straight out, femur horizontal, tibia in line
+       with the femur): ``offset_rad`` = the servo angle there;
+    3. the second pose (:data:`CALIBRATION_SECOND_POSE_RAD`): ``direction`` = the sign of
+       the servo's move against the joint's; a joint that moved less than half the
+       expected angle is an error naming it (nothing written).
+    """
+    from locoadapt.hardware import _robot
+    from locoadapt.hardware.calibration import Calibration, JointLimits
+
+    out = out or sys.stdout
+    ids = list(range(1, _robot.N_JOINTS + 1)) if ids is None else list(ids)
+    if len(ids) != _robot.N_JOINTS:
+        raise UserError(f"--ids: need {_robot.N_JOINTS} IDs in joint order "
+                        f"({', '.join(_robot.JOINT_NAMES)}), got {len(ids)}")
+    second = np.array([CALIBRATION_SECOND_POSE_RAD[t] for t in _robot.JOINT_TYPES])
+    with Bus(port, baud) as bus:
+        bus.require(ids)
+        for i in ids:
+            bus.write(i, ct.TORQUE_ENABLE, 0)
+        print("torque is off on every servo: the legs move by hand", file=out, flush=True)
+        ask("1/2: put every joint at its zero (TC straight out from the body, femur "
+            "horizontal, tibia in line with the femur), then press Enter ")
+        zero = np.array([ct.counts_to_rad(bus.read(i, ct.PRESENT_POSITION)) for i in ids])
+        ask("2/2: swing each foot forward 20 deg, lift each femur 20 deg, fold each tibia "
+            "down 100 deg (the standing pose, feet forward), then press Enter ")
+        pose = np.array([ct.counts_to_rad(bus.read(i, ct.PRESENT_POSITION)) for i in ids])
+    moved = pose - zero
+    small = np.flatnonzero(np.abs(moved) < 0.5 * np.abs(second))
+    if len(small):
+        j = int(small[0])
+        raise UserError(f"servo calibrate: {_robot.JOINT_NAMES[j]} (servo {ids[j]}) moved "
+                        f"{moved[j]:+.2f} rad between the two poses, expected about "
+                        f"{second[j]:+.2f} rad: nothing written, start again")
+    direction = np.where(np.sign(moved) == np.sign(second), 1, -1)
+    data = {"format": "locoadapt-calibration", "version": 1, "robot": "morf",
+            "notes": "written by locoadapt servo calibrate",
+            "joints": {name: {"id": int(i), "direction": int(d), "offset_rad": round(float(o), 6)}
+                       for name, i, d, o in zip(_robot.JOINT_NAMES, ids, direction, zero,
+                                                strict=True)}}
+    cal = Calibration.from_dict(data, source=str(out_path), limits=JointLimits.default())
+    cal.save(out_path)
+    print(f"calibration written to {out_path} ({int(np.sum(direction < 0))} joints with "
+          f"direction -1)", file=out, flush=True)
+    return 0
+
+
+def servo_check(port: str, baud: int = 1_000_000, calibration=None, fix: bool = False,
+                out=None) -> int:
+    """The preflight checks (:mod:`locoadapt.hardware.preflight`) of every servo of the
+    calibration, and the adapter's latency timer; ``fix`` writes the right values.
+    Returns 0 when every check passes (after the fixes), 1 otherwise."""
+    from locoadapt.hardware.calibration import JointLimits
+    from locoadapt.hardware.dynamixel import adapter_latency_timer_ms, latency_timer_fix
+    from locoadapt.hardware.preflight import PREFLIGHT_CHECKS, format_findings, run_preflight
+
+    out = out or sys.stdout
+    cal = _calibration(calibration)
+    with Bus(port, baud) as bus:
+        bus.require(cal.ids)
+        findings = run_preflight(bus.read, bus.write, cal, JointLimits.default(), baud,
+                                 fix=fix)
+    lines = format_findings(findings, cal.label)
+    latency = adapter_latency_timer_ms(port)
+    latency_ok = latency is None or latency == 1
+    for line in lines:
+        print(line, file=out)
+    if not latency_ok:
+        print(f"adapter: latency_timer is {latency:g} ms, expected 1: "
+              f"{latency_timer_fix(port)}", file=out)
+    failed = [f for f in findings if not f.fixed]
+    print(f"{len(cal.ids)} servos, checks {', '.join(PREFLIGHT_CHECKS)}: "
+          + ("all passed" if not findings else
+             f"{len(findings) - len(failed)} fixed, {len(failed)} failed"
+             + ("" if fix or not failed else " (--fix writes the right values)"))
+          + ("" if latency is not None else "; no latency timer in sysfs for this port"),
+          file=out, flush=True)
+    return 0 if not failed and latency_ok else 1
+
+
+def servo_reboot(port: str, ids: Sequence[int], baud: int = 1_000_000, out=None) -> int:
+    """Reboot ``ids`` (Protocol 2.0 Reboot: clears a hardware error and its shutdown;
+    torque comes back off); prints each servo's hardware error status afterwards.
+    Returns 0 when every servo came back without an error, 1 otherwise."""
+    import time
+
+    out = out or sys.stdout
+    with Bus(port, baud) as bus:
+        bus.require(ids)
+        for i in ids:
+            for _ in range(bus.attempts):
+                result, _ = bus.ph.reboot(bus.port, i)
+                if result == bus.sdk.COMM_SUCCESS:
+                    break
+        bad = 0
+        for i in ids:
+            deadline = time.monotonic() + 2.0   # a real servo boots in about 0.5 s
+            model = bus.ping(i)
+            while model is None and time.monotonic() < deadline:
+                model = bus.ping(i)
+            bits = bus.read(i, ct.HARDWARE_ERROR_STATUS)
+            bad += bool(bits)
+            print(f"servo {i}: rebooted, hardware error {ct.describe_hardware_error(bits)}, "
+                  f"torque off", file=out)
+    out.flush()
+    return 0 if not bad else 1
 
 
 def emulate(mode: str = "servo", ids: Sequence[int] | None = None, *, baud: int = 1_000_000,
@@ -37,6 +262,7 @@ def emulate(mode: str = "servo", ids: Sequence[int] | None = None, *, baud: int 
             fault_ids: Sequence[int] | None = None,
             silent: Sequence[tuple[int, float]] = (),
             hw_errors: Sequence[tuple[int, str, float]] = (), seed: int = 0,
+            return_delay_time: int = 0,
             out=None, stop: threading.Event | None = None) -> int:
     """Start the bus emulator, print its port on one line, serve until Ctrl-C (or ``stop``).
 
@@ -62,7 +288,8 @@ def emulate(mode: str = "servo", ids: Sequence[int] | None = None, *, baud: int 
                              silent=tuple((int(i), float(t)) for i, t in silent),
                              hardware_errors=tuple(hw), seed=seed)
         config = EmulatorConfig(mode=mode, ids=tuple(ids) if ids else DEFAULT_IDS, baud=baud,
-                                time_scale=time_scale, wire_timing=wire_timing, faults=faults)
+                                time_scale=time_scale, wire_timing=wire_timing, faults=faults,
+                                return_delay_time=return_delay_time)
     except ValueError as err:
         raise UserError(f"emulate: {err}") from None
     return serve(config, out=out, stop=stop)

@@ -335,6 +335,8 @@ class DynamixelConfig:
         connect_attempts: tries of every connect-time transaction (ping, read, write,
             the first feedback read) before it counts as failed; 5 survives 5 % packet
             loss (a 3e-7 chance per transaction of five losses in a row).
+        connect_retry_s: ... and every connect-time transaction is tried for at least
+            this long (s) before it counts as failed.
         watchdog_s: Bus Watchdog(98) set at reset (s, 20 ms units; 0: off): a servo
             that hears nothing for that long stops (the host died, the cable fell out).
         expected_pose_rad: (18,) joint angles the robot must be in at connect (None:
@@ -357,6 +359,7 @@ class DynamixelConfig:
     limit_check_margin_rad: float = 0.35
     expected_model: int = ct.MODEL_NUMBER_XM430_W350
     connect_attempts: int = 5
+    connect_retry_s: float = 0.25
     watchdog_s: float = WATCHDOG_S
     expected_pose_rad: tuple[float, ...] | None = None
     pose_tolerance_rad: float = 0.1
@@ -557,6 +560,9 @@ class DynamixelPlant:
                 if self.safe_state == SAFE_OK:
                     self._good_targets = targets.copy()
                 self._check_hardware_errors(reading)
+                if (cfg.watchdog_s and self.safe_state == SAFE_OK
+                        and self.tick % cfg.hardware_error_check_ticks == 0):
+                    self._check_watchdog()
             else:
                 self.failed_ticks += 1
                 self.total_failed_ticks += 1
@@ -686,7 +692,7 @@ class DynamixelPlant:
         cfg, ph, port = self.config, self.ph, self.port
         missing, wrong = [], []
         for dxl_id in self.ids:
-            for _ in range(cfg.connect_attempts):
+            for _ in self._tries():
                 model, result, _ = ph.ping(port, dxl_id)
                 if result == sdk.COMM_SUCCESS:
                     break
@@ -732,14 +738,18 @@ class DynamixelPlant:
                             f"(`locoadapt servo check --port {cfg.port} --fix`)")
 
     def _read_value(self, dxl_id: int, entry: ct.Entry) -> int:
-        """One control-table value, retried ``connect_attempts`` times (UserError)."""
-        read = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx,
-                4: self.ph.read4ByteTxRx}[entry.size]
-        for _ in range(self.config.connect_attempts):
+        """One control-table value, tried as :meth:`_tries` says (UserError). A reply of
+        the wrong length (a late reply of an earlier read) counts as a failure, and the
+        input is flushed before each retry."""
+        result = 0
+        for k in self._tries():
             self._free_port()
-            value, result, _ = read(self.port, dxl_id, entry.address)
-            if result == sdk.COMM_SUCCESS:
-                return ct.to_signed(value, entry.size) if entry.signed else value
+            if k:
+                self.port.clearPort()
+            data, result, _ = self.ph.readTxRx(self.port, dxl_id, entry.address, entry.size)
+            if result == sdk.COMM_SUCCESS and len(data) == entry.size:
+                return ct.decode_value(entry, bytes(data), 0)
+            result = result if result != sdk.COMM_SUCCESS else -3002
         raise UserError(f"{self.calibration.label(dxl_id)}: cannot read {entry.name} "
                         f"({describe_result(result)})")
 
@@ -748,7 +758,7 @@ class DynamixelPlant:
         write = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
                  4: self.ph.write4ByteTxRx}[entry.size]
         raw = int(value) & ((1 << (8 * entry.size)) - 1)
-        for _ in range(self.config.connect_attempts):
+        for _ in self._tries():
             self._free_port()
             result, error = write(self.port, dxl_id, entry.address, raw)
             if result == sdk.COMM_SUCCESS and not (error & 0x7F):
@@ -800,6 +810,9 @@ class DynamixelPlant:
         self._gsr_hw = sdk.GroupSyncRead(port, ph, ct.HARDWARE_ERROR_STATUS.address, 1)
         for dxl_id in self.ids:
             self._gsr_hw.addParam(dxl_id)
+        self._gsr_bw = sdk.GroupSyncRead(port, ph, ct.BUS_WATCHDOG.address, 1)
+        for dxl_id in self.ids:
+            self._gsr_bw.addParam(dxl_id)
 
     def _send_goals(self, targets_rad: np.ndarray) -> None:
         counts = self.calibration.joint_to_counts(targets_rad)
@@ -876,12 +889,22 @@ class DynamixelPlant:
         return reading, retries
 
     def _read_feedback_retrying(self, attempts: int) -> _Reading:
-        reading = self._read_feedback()
-        for _ in range(attempts - 1):
+        """The connect-time feedback read, tried as :meth:`_tries` says."""
+        reading = _Reading(False)
+        for _ in self._tries():
+            reading = self._read_feedback()
             if reading.ok:
                 break
-            reading = self._read_feedback()
         return reading
+
+    def _tries(self):
+        """Tries of one connect-time transaction: at least ``connect_attempts``, and until
+        ``connect_retry_s`` has passed (a loaded computer, a noisy bus)."""
+        t0, k = time.monotonic(), 0
+        while (k < self.config.connect_attempts
+               or time.monotonic() - t0 < self.config.connect_retry_s):
+            yield k
+            k += 1
 
     def _failure_text(self, reading: _Reading) -> str:
         return f"{self._who(reading)}: {describe_result(reading.result)}"
@@ -911,12 +934,28 @@ class DynamixelPlant:
             if self.safe_state == SAFE_OK:
                 self._enter_hold(f"{self.calibration.label(dxl_id)} reports {what}{shut}")
 
+    def _check_watchdog(self) -> None:
+        """A servo whose bus watchdog tripped (the loop went silent for longer than
+        ``watchdog_s``) has stopped and refuses goals: a fault (``hold``, then torque
+        off). Read every ``hardware_error_check_ticks`` ticks; a failed read is ignored."""
+        self._free_port()
+        if self._gsr_bw.txRxPacket() != sdk.COMM_SUCCESS:
+            return
+        for dxl_id in self.ids:
+            if self._gsr_bw.getData(dxl_id, ct.BUS_WATCHDOG.address, 1) == 0xFF:
+                self.hardware_errors[dxl_id] = 0
+                self._enter_hold(
+                    f"{self.calibration.label(dxl_id)}: bus watchdog tripped (no packet for "
+                    f"more than {self.config.watchdog_s:g} s: the loop stalled); the servo "
+                    f"stopped and refuses goals")
+                return
+
     def _torque(self, on: bool) -> list[int]:
         """Torque Enable on every servo, each confirmed by its status packet; returns the
         IDs that failed (raises a UserError when turning on fails)."""
         failed = []
         for dxl_id in self.ids:
-            for _ in range(self.config.connect_attempts):
+            for _ in self._tries():
                 self._free_port()
                 result, error = self.ph.write1ByteTxRx(self.port, dxl_id,
                                                        ct.TORQUE_ENABLE.address, int(on))

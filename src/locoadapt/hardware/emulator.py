@@ -63,7 +63,10 @@ read-only (a write is answered with a Data Range error) until Bus Watchdog is wr
 The firmware keeps torque on (the servo holds where it stopped); the serving thread
 wakes for the watchdog's deadline, so it trips within a few ms of it.
 
-Not modelled: profiles, the indirect address area, bulk read/write, baud rate mismatch.
+A master whose port is set to another XM430 baud rate than the bus's is not heard (its
+bytes are noise to the servos), so ``servo scan --all-bauds`` finds the bus's rate.
+
+Not modelled: profiles, the indirect address area, bulk read/write.
 
 :class:`BusEmulator` serves from a background thread of the calling process (run-time fault
 injection available); :class:`EmulatorProcess` runs it in its own process (no shared
@@ -210,6 +213,11 @@ class EmulatorConfig:
             if i not in ids:
                 raise ValueError(f"{what}: servo {i} is not on the emulated bus (IDs "
                                  f"{_id_text(ids)})")
+
+
+_TERMIOS_RATES = {getattr(termios, f"B{b}"): b for b in ct.BAUD_TO_VALUE
+                  if hasattr(termios, f"B{b}")}
+"""termios speed constant -> bit/s, for the XM430 rates termios names."""
 
 
 def _id_text(ids: Sequence[int]) -> str:
@@ -463,6 +471,8 @@ class EmulatorStats:
     delayed: int = 0
     abandoned: int = 0
     """Scheduled replies dropped because the master sent a new instruction first."""
+    baud_mismatch: int = 0
+    """Reads ignored because the master's port was set to another XM430 baud rate."""
     by_instruction: collections.Counter = field(default_factory=collections.Counter)
 
 
@@ -662,6 +672,10 @@ class BusEmulator:
                         time.sleep(0.01)
                         continue
                     arrival = time.perf_counter()
+                    if not self._baud_matches():
+                        # the master talks at another baud rate: the servos see noise
+                        self.stats.baud_mismatch += 1
+                        continue
                     if pending:
                         # the master sent a new instruction: it gave up waiting, and the
                         # servos that had not answered yet drop their replies
@@ -681,6 +695,17 @@ class BusEmulator:
         except BaseException as err:  # surfaced to tests through .error
             self.error = err
             raise
+
+    def _baud_matches(self) -> bool:
+        """Whether the master's port speed (the pty's termios, which the master side sees)
+        is the bus's baud rate; a speed that is no XM430 rate (a program that never set
+        one) counts as matching."""
+        try:
+            speed = termios.tcgetattr(self._master)[4]
+        except termios.error:
+            return True
+        rate = _TERMIOS_RATES.get(speed)
+        return rate is None or rate == self.config.baud
 
     def _schedule(self, replies: list[tuple[float, bytes]], arrival: float, packet) -> None:
         """Queue replies at their due times: per-reply delays (slow servos delay the ones
