@@ -29,3 +29,102 @@ def make_emulator():
 def emulator(make_emulator) -> BusEmulator:
     """A servo-mode emulator of 18 XM430s, IDs 1..18, real time."""
     return make_emulator()
+
+
+class LineReader:
+    """The lines of a subprocess pipe, read by a thread, so that a test waits for a line
+    (an event) instead of sleeping. ``wait(predicate, timeout_s, what)`` returns the first
+    new line that satisfies ``predicate``; ``timeout_s`` is a failsafe far above the idle
+    time, and the failure says what was waited for and what came."""
+
+    def __init__(self, stream, other: LineReader | None = None) -> None:
+        import queue
+        import threading
+
+        self.other = other      # its lines go into the failure messages too
+        self.lines: list[str] = []
+        self._queue: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        try:
+            for line in iter(stream.readline, ""):
+                self._queue.put(line.rstrip("\n"))
+        except ValueError:      # the test closed the pipe
+            pass
+        finally:
+            self._queue.put(None)
+            stream.close()
+
+    def wait(self, predicate, timeout_s: float, what: str) -> str:
+        import queue
+        import time
+
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                line = self._queue.get(timeout=max(0.0, left))
+            except queue.Empty:
+                pytest.fail(f"waited {timeout_s:g} s for {what}; got {self._got()}")
+            if line is None:
+                pytest.fail(f"the stream ended before {what}; got {self._got()}")
+            self.lines.append(line)
+            if predicate(line):
+                return line
+
+    def _got(self) -> str:
+        """What came (only on a failure), with the other stream's lines once it ends."""
+        if self.other is not None:
+            self.other._thread.join(timeout=30)
+            while not self.other._queue.empty():
+                line = self.other._queue.get()
+                if line is not None:
+                    self.other.lines.append(line)
+        return f"{self.lines!r}" + ("" if self.other is None else
+                                    f", other stream {self.other.lines!r}")
+
+    def rest(self, timeout_s: float, what: str) -> list[str]:
+        """Every further line until the stream ends (the process exited)."""
+        import queue
+        import time
+
+        deadline = time.monotonic() + timeout_s
+        out = []
+        while True:
+            try:
+                line = self._queue.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                pytest.fail(f"waited {timeout_s:g} s for {what}; got {self._got()}")
+            if line is None:
+                return out
+            self.lines.append(line)
+            out.append(line)
+
+
+def wait_for(condition, timeout_s: float, what: str, poll_s: float = 0.01):
+    """Poll ``condition()`` until it is truthy (an event in another thread or process);
+    ``timeout_s`` is a failsafe, the failure names ``what``."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"waited {timeout_s:g} s for {what}")
+        time.sleep(poll_s)
+
+
+@pytest.fixture
+def lines():
+    """``lines(stream)`` -> a :class:`LineReader` of a subprocess pipe."""
+    return LineReader
+
+
+@pytest.fixture
+def until():
+    """``until(condition, timeout_s, what)``: :func:`wait_for`."""
+    return wait_for

@@ -314,16 +314,20 @@ _LOOP_SCRIPT = textwrap.dedent("""
     from locoadapt.hardware.pacing import Pacer
 
     with BusEmulator() as emu:
-        plant = DynamixelPlant(DynamixelConfig(emu.port, latency_timer_ms=1))
+        # the SDK's default 16 ms latency figure and up to 30 s of connect retries:
+        # generous on a loaded machine (this test is about signals, not timing)
+        plant = DynamixelPlant(DynamixelConfig(emu.port, watchdog_s=1.0,
+                                               connect_retry_s=30.0))
         try:
             with plant:
                 plant.reset()
                 pacer = Pacer(60.0)
                 pacer.start()
-                print("running", flush=True)
                 while True:
                     pacer.wait()
                     plant.step(_robot.STANDING_POSE_RAD[None])
+                    if plant.tick == 5:
+                        print("running", flush=True)
         except KeyboardInterrupt:
             print(json.dumps({"torque_on": any(emu.torque_enabled().values()),
                               "ticks": plant.tick}), flush=True)
@@ -332,23 +336,25 @@ _LOOP_SCRIPT = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signals_turn_torque_off(sig):
+def test_signals_turn_torque_off(sig, lines):
+    """Event-driven: waits for the loop's "running" line, then for its JSON line after the
+    signal; the timeouts are failsafes (idle: about 2 s to start, 0.1 s to stop)."""
     proc = subprocess.Popen([sys.executable, "-c", _LOOP_SCRIPT], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    err = lines(proc.stderr)
+    out = lines(proc.stdout, err)
     try:
-        line = proc.stdout.readline().strip()
-        if line != "running":
-            proc.kill()
-            pytest.fail(f"loop did not start: {line!r} {proc.communicate()[1]}")
+        out.wait(lambda line: line == "running", 300, "the loop's 'running' line")
         proc.send_signal(sig)
-        out, err = proc.communicate(timeout=90)
+        result = json.loads(out.wait(lambda line: line.startswith("{"), 300,
+                                     f"the JSON line after signal {sig}"))
+        proc.wait(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
-    result = json.loads(out.strip().splitlines()[-1])
-    assert result["torque_on"] is False and result["ticks"] >= 0
+    assert proc.returncode == 130, err.lines
+    assert result["torque_on"] is False and result["ticks"] > 0
 
 
 def test_move_to_ramps_to_the_target(emulator):

@@ -147,30 +147,46 @@ def test_scan_of_an_empty_bus(make_emulator, capsys):
     assert capsys.readouterr().out.startswith("0 servo(s)")
 
 
-def test_emulator_command_line_serves_until_ctrl_c(tmp_path):
+def _answered(reply):
+    """An SDK reply tuple if its result is COMM_SUCCESS, else None."""
+    return reply if reply[-2] == OK else None
+
+
+def test_emulator_command_line_serves_until_ctrl_c(lines, until):
+    """Event-driven: waits for the port line and, after Ctrl-C, for the "stopped" line and
+    the exit; the timeouts are failsafes (idle: about 2 s to start, 0.5 s to stop)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "locoadapt.cli", "emulate", "--mode", "servo",
          "--ids", "1-18", "--hw-error", "5:overload"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    err = lines(proc.stderr)
+    out = lines(proc.stdout, err)
     try:
-        first = proc.stdout.readline()
+        first = out.wait(lambda line: True, 300, "the emulator's port line")
         assert "servo mode, 18 x XM430-W350" in first, first
         path = first.rsplit(": ", 1)[1].strip()
         port = sdk.PortHandler(path)
         assert port.openPort()
         ph = sdk.PacketHandler(2.0)
-        assert ph.ping(port, 18) == (1020, OK, 0)
-        assert ph.read1ByteTxRx(port, 5, ct.HARDWARE_ERROR_STATUS.address)[0] == 0x20
+        # a reply can miss the SDK's timeout on a loaded machine: ask until one comes
+        # (each try is a packet exchange; 60 s is a failsafe, idle takes one try)
+        assert until(lambda: _answered(ph.ping(port, 18)), 60, "a ping reply") == (1020, OK, 0)
+        reply = until(lambda: _answered(ph.read1ByteTxRx(port, 5,
+                                                         ct.HARDWARE_ERROR_STATUS.address)),
+                      60, "a read reply")
+        assert reply[0] == 0x20
         port.closePort()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        rest = out.rest(300, "the emulator to stop after Ctrl-C")
+        proc.wait(timeout=300)
+        errors = err.rest(300, "the emulator's stderr to close")
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, err
-    assert out.strip().splitlines() == ["locoadapt emulator: stopped"]
-    assert err == ""
+    assert proc.returncode == 0, errors
+    assert rest == ["locoadapt emulator: stopped"]
+    assert errors == []
 
 
 def test_emulator_presents_the_servo_model(bus):

@@ -55,6 +55,7 @@ class Bus:
         self.name, self.attempts = port, attempts
         self.port = open_port(port, baud, latency_timer_ms)
         self.ph = self.sdk.PacketHandler(PROTOCOL_VERSION)
+        self._eeprom: dict[int, bytes] = {}
 
     def __enter__(self) -> Bus:
         return self
@@ -71,17 +72,28 @@ class Bus:
         return None
 
     def read(self, dxl_id: int, entry: ct.Entry) -> int:
+        """A value; EEPROM values from one cached read of the EEPROM area (a late reply
+        of a retried read then carries the same bytes)."""
+        if entry.eeprom:
+            if dxl_id not in self._eeprom:
+                self._eeprom[dxl_id] = self._block(dxl_id, 0, ct.TORQUE_ENABLE.address,
+                                                   "its EEPROM area")
+            return ct.decode_value(entry, self._eeprom[dxl_id], entry.address)
+        return ct.decode_value(entry, self._block(dxl_id, entry.address, entry.size,
+                                                  entry.name), 0)
+
+    def _block(self, dxl_id: int, address: int, length: int, name: str) -> bytes:
         from locoadapt.hardware.dynamixel import describe_result
 
         result = 0
         for k in range(self.attempts):
             if k:
                 self.port.clearPort()   # a late reply of the last try must not count
-            data, result, _ = self.ph.readTxRx(self.port, dxl_id, entry.address, entry.size)
-            if result == self.sdk.COMM_SUCCESS and len(data) == entry.size:
-                return ct.decode_value(entry, bytes(data), 0)
+            data, result, _ = self.ph.readTxRx(self.port, dxl_id, address, length)
+            if result == self.sdk.COMM_SUCCESS and len(data) == length:
+                return bytes(data)
             result = result if result != self.sdk.COMM_SUCCESS else -3002
-        raise UserError(f"servo {dxl_id}: cannot read {entry.name} on {self.name} "
+        raise UserError(f"servo {dxl_id}: cannot read {name} on {self.name} "
                         f"({describe_result(result)})")
 
     def write(self, dxl_id: int, entry: ct.Entry, value: int) -> None:
@@ -90,6 +102,7 @@ class Bus:
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
               4: self.ph.write4ByteTxRx}[entry.size]
         raw = int(value) & ((1 << (8 * entry.size)) - 1)
+        self._eeprom.pop(dxl_id, None)
         result = error = 0
         for _ in range(self.attempts):
             result, error = fn(self.port, dxl_id, entry.address, raw)

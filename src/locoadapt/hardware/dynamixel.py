@@ -95,6 +95,10 @@ SDK_BAUD_RATES = (9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000
 """XM430 baud rates that ``dynamixel_sdk.PortHandler`` (4.1) can set (it has no 4.5 Mbps)."""
 
 
+_EEPROM_LENGTH = ct.TORQUE_ENABLE.address
+"""Bytes 0..63: the EEPROM area, read in one transaction at connect."""
+
+
 class BusFault(HardwareFault):
     """The bus failed during operation (or a servo reports a hardware error); torque has
     been turned off. One-line message; a hardware fault, not bad input."""
@@ -359,7 +363,7 @@ class DynamixelConfig:
     limit_check_margin_rad: float = 0.35
     expected_model: int = ct.MODEL_NUMBER_XM430_W350
     connect_attempts: int = 5
-    connect_retry_s: float = 0.25
+    connect_retry_s: float = 1.0
     watchdog_s: float = WATCHDOG_S
     expected_pose_rad: tuple[float, ...] | None = None
     pose_tolerance_rad: float = 0.1
@@ -432,6 +436,7 @@ class DynamixelPlant:
         self.preflight: list = []
         self.close_on_interrupt = True
         self._quiet = False
+        self._eeprom: dict[int, bytes] = {}
         self._signals_installed: dict[int, object] = {}
         self._atexit = False
         self._reset_counters()
@@ -462,6 +467,7 @@ class DynamixelPlant:
         if self.connected:
             return self
         cfg = self.config
+        self._eeprom = {}
         self.port = open_port(cfg.port, cfg.baud, cfg.latency_timer_ms, cfg.read_block_s)
         try:
             self.ph = sdk.PacketHandler(PROTOCOL_VERSION)
@@ -740,17 +746,28 @@ class DynamixelPlant:
     def _read_value(self, dxl_id: int, entry: ct.Entry) -> int:
         """One control-table value, tried as :meth:`_tries` says (UserError). A reply of
         the wrong length (a late reply of an earlier read) counts as a failure, and the
-        input is flushed before each retry."""
+        input is flushed before each retry. EEPROM values come from one read of the
+        servo's EEPROM block (cached until a write): a late reply of a retried read then
+        carries the same bytes, where separate reads of same-sized entries could swap."""
+        if entry.eeprom:
+            block = self._eeprom.get(dxl_id)
+            if block is None:
+                block = self._eeprom[dxl_id] = self._read_block(dxl_id, 0, _EEPROM_LENGTH)
+            return ct.decode_value(entry, block, entry.address)
+        return ct.decode_value(entry, self._read_block(dxl_id, entry.address, entry.size), 0)
+
+    def _read_block(self, dxl_id: int, address: int, length: int) -> bytes:
         result = 0
         for k in self._tries():
             self._free_port()
             if k:
                 self.port.clearPort()
-            data, result, _ = self.ph.readTxRx(self.port, dxl_id, entry.address, entry.size)
-            if result == sdk.COMM_SUCCESS and len(data) == entry.size:
-                return ct.decode_value(entry, bytes(data), 0)
+            data, result, _ = self.ph.readTxRx(self.port, dxl_id, address, length)
+            if result == sdk.COMM_SUCCESS and len(data) == length:
+                return bytes(data)
             result = result if result != sdk.COMM_SUCCESS else -3002
-        raise UserError(f"{self.calibration.label(dxl_id)}: cannot read {entry.name} "
+        name = ct.entry_at(address).name if length < _EEPROM_LENGTH else "its EEPROM area"
+        raise UserError(f"{self.calibration.label(dxl_id)}: cannot read {name} "
                         f"({describe_result(result)})")
 
     def _write_value(self, dxl_id: int, entry: ct.Entry, value: int) -> None:
@@ -758,6 +775,7 @@ class DynamixelPlant:
         write = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx,
                  4: self.ph.write4ByteTxRx}[entry.size]
         raw = int(value) & ((1 << (8 * entry.size)) - 1)
+        self._eeprom.pop(dxl_id, None)
         for _ in self._tries():
             self._free_port()
             result, error = write(self.port, dxl_id, entry.address, raw)

@@ -519,8 +519,11 @@ class BusEmulator:
         self._port = ""
         self.error: BaseException | None = None
         self._torque_events: list[tuple[float, int, bool, float]] = []
-        self.watchdog_trips: list[tuple[float, int]] = []
-        """(emulated time, servo ID) of every bus watchdog that tripped."""
+        self.watchdog_trips: list[tuple[float, int, float]] = []
+        """(emulated time, servo ID, silent for s) of every bus watchdog that tripped."""
+        self.torque_enable_writes: list[tuple[float, int, int]] = []
+        """(emulated time, servo ID, value) of every write of Torque Enable, accepted or
+        refused."""
 
     def _make_physics(self) -> Physics:
         cfg = self.config
@@ -791,7 +794,7 @@ class BusEmulator:
                 self.physics.set_goal(s.index, float(ct.counts_to_rad(
                     ct.rad_to_counts(pos))))
                 s.table[_BW_ADDR] = WATCHDOG_ERROR
-                self.watchdog_trips.append((now, s.id))
+                self.watchdog_trips.append((now, s.id, now - s.heard_at))
 
     def _log_torque(self, s: _Servo, on: bool) -> None:
         log = self.physics.body_log()
@@ -931,6 +934,9 @@ class BusEmulator:
             entries.append(e)
             a = e.end
         values = [(e, ct.decode_value(e, data, e.address - address)) for e in entries]
+        for e, v in values:
+            if e is ct.TORQUE_ENABLE:
+                self.torque_enable_writes.append((self.now(), s.id, v))
         for e, v in values:  # validate everything before changing anything
             if e is ct.TORQUE_ENABLE and v not in (0, 1):
                 return pr.ErrorNumber.DATA_RANGE
@@ -1069,18 +1075,21 @@ class EmulatorProcess:
     available this way (use the command-line fault options).
     """
 
-    def __init__(self, args: Sequence[str] = (), timeout_s: float = 30.0) -> None:
+    def __init__(self, args: Sequence[str] = (), timeout_s: float = 300.0) -> None:
         import subprocess
 
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "locoadapt.cli", "emulate", *args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        # the port line (the process imports MuJoCo first); timeout_s is a failsafe far
+        # above the idle start-up time (about 2 s)
         ready, _, _ = select.select([self._proc.stdout], [], [], timeout_s)
         line = self._proc.stdout.readline() if ready else ""
         if ": /dev/" not in line:
             self.stop()
-            raise RuntimeError(f"emulator process did not start: {line!r}")
+            raise RuntimeError(f"emulator process did not print its port line within "
+                               f"{timeout_s:g} s: got {line!r}")
         self.port = line.rsplit(": ", 1)[1].strip()
 
     def stop(self) -> int:
