@@ -174,7 +174,11 @@ def port_class():
                 raise
 
         def setupPort(self, cflag_baud):  # noqa: N802 (SDK name)
-            ok = super().setupPort(cflag_baud)
+            self._in_setup = True   # the SDK closes and reopens: the lock stays
+            try:
+                ok = super().setupPort(cflag_baud)
+            finally:
+                self._in_setup = False
             if ok and self.read_block_s > 0:
                 self.ser.timeout = self.read_block_s
             if ok:
@@ -189,7 +193,7 @@ def port_class():
                     super().closePort()
             finally:
                 lock = getattr(self, "_lock", None)
-                if lock is not None:
+                if lock is not None and not getattr(self, "_in_setup", False):
                     lock.release()
 
         def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK name)
@@ -363,7 +367,7 @@ class DynamixelConfig:
     limit_check_margin_rad: float = 0.35
     expected_model: int = ct.MODEL_NUMBER_XM430_W350
     connect_attempts: int = 5
-    connect_retry_s: float = 1.0
+    connect_retry_s: float = 3.0
     watchdog_s: float = WATCHDOG_S
     expected_pose_rad: tuple[float, ...] | None = None
     pose_tolerance_rad: float = 0.1
@@ -435,6 +439,7 @@ class DynamixelPlant:
         self.messages: list[str] = []
         self.preflight: list = []
         self.close_on_interrupt = True
+        self.log_faults = True
         self._quiet = False
         self._eeprom: dict[int, bytes] = {}
         self._signals_installed: dict[int, object] = {}
@@ -584,7 +589,7 @@ class DynamixelPlant:
                     self.safe_state = SAFE_TORQUE_OFF
                     line = (f"locoadapt: {self._message_reason()}; still in the safe state "
                             f"{cfg.torque_off_timeout_s:g} s later: torque turned off")
-                    self._say(line)
+                    self._say_fault(line)
                     raise BusFault(line.removeprefix("locoadapt: "))
             cycle = time.perf_counter() - t_start
             if cycle > cfg.control_period_s:
@@ -648,6 +653,13 @@ class DynamixelPlant:
         self.messages.append(line)
         self._log(line)
 
+    def _say_fault(self, line: str) -> None:
+        """A fault's line: kept in ``messages``, logged unless ``log_faults`` is False
+        (a caller that reports the fault as its own one line, e.g. ``locoadapt run``)."""
+        self.messages.append(line)
+        if self.log_faults:
+            self._log(line)
+
     def _who(self, reading: _Reading) -> str:
         if reading.failed_id is not None:
             return self.calibration.label(reading.failed_id)
@@ -677,7 +689,7 @@ class DynamixelPlant:
         self.hold_ticks = 0
         line = f"locoadapt: {reason}: holding the last good targets"
         self._message = line
-        self._say(line)
+        self._say_fault(line)
 
     def _observation(self, clipped, stale, retries, failed_ids, timing) -> PlantObservation:
         status = PlantStatus(
@@ -698,7 +710,9 @@ class DynamixelPlant:
         cfg, ph, port = self.config, self.ph, self.port
         missing, wrong = [], []
         for dxl_id in self.ids:
-            for _ in self._tries():
+            # once one servo is missing, the others get the attempts without the time
+            # floor (a bus without power would otherwise take 18 x connect_retry_s)
+            for _ in self._tries(floor=not missing):
                 model, result, _ = ph.ping(port, dxl_id)
                 if result == sdk.COMM_SUCCESS:
                     break
@@ -915,12 +929,12 @@ class DynamixelPlant:
                 break
         return reading
 
-    def _tries(self):
+    def _tries(self, floor: bool = True):
         """Tries of one connect-time transaction: at least ``connect_attempts``, and until
         ``connect_retry_s`` has passed (a loaded computer, a noisy bus)."""
         t0, k = time.monotonic(), 0
-        while (k < self.config.connect_attempts
-               or time.monotonic() - t0 < self.config.connect_retry_s):
+        floor_s = self.config.connect_retry_s if floor else 0.0
+        while (k < self.config.connect_attempts or time.monotonic() - t0 < floor_s):
             yield k
             k += 1
 

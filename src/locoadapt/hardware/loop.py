@@ -92,6 +92,7 @@ class HardwarePlant:
         self._ramp_pending = False
         if hasattr(plant, "close_on_interrupt"):
             plant.close_on_interrupt = False    # Ctrl-C sits down first (finish)
+            plant.log_faults = False            # the caller reports a fault, in one line
 
     @property
     def time_s(self) -> float:

@@ -9,11 +9,14 @@ limit). At 60 Hz that is 0.08 rad per tick. The gait of the shipped weights need
 at 0.3 Hz and 3.2 rad/s at 0.6 Hz (measured: finite differences of the commands), so the
 limit shapes only the start and frequencies above about 0.9 Hz.
 
-The rest pose (:data:`REST_POSE_RAD`) puts the belly on the ground: CF raised to 0.9 rad,
-the tibia folded to -1.6 rad, so that each foot (tibia 0.128 m at -0.7 rad below the
-horizontal from a femur end 0.055 m above the CF axis) ends about 2 mm above the bottom of
-the body box. Sitting down is a rate-limited ramp to it; torque goes off only after the
-body has had :data:`SIT_SETTLE_S` to land.
+The rest pose (:data:`REST_POSE_RAD`) puts the belly on the ground: CF raised to 1.3 rad,
+the tibia folded to -2.0 rad, so that each foot (the tibia 0.128 m long at 0.7 rad below
+the horizontal, from a femur end 0.067 m above the CF axis) ends about 1.5 cm above the
+CF axis, well above the bottom of the body box (4 cm below it): the legs cannot hold the
+body up, whatever the feet's friction. (A first choice, CF 0.9 / FT -1.6, left the feet
+2 mm above the belly on paper; after walking, the feet's friction held the body 1.2 cm
+above the ground, measured in the MuJoCo emulator.) Sitting down is a rate-limited ramp
+to it; torque goes off only after the body has had :data:`SIT_SETTLE_S` to land.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from locoadapt.hardware import _robot
 MAX_JOINT_SPEED_RADPS = _robot.ServoFigures().no_load_speed_radps
 """Fastest any joint command may move (rad/s): the XM430-W350's no-load speed, 4.8 rad/s."""
 
-REST_JOINT_RAD: dict[str, float] = {"tc": 0.0, "cf": 0.9, "ft": -1.6}
+REST_JOINT_RAD: dict[str, float] = {"tc": 0.0, "cf": 1.3, "ft": -2.0}
 """Rest pose per joint type (rad): body on the ground, feet just off it."""
 
 REST_POSE_RAD: np.ndarray = np.array([REST_JOINT_RAD[t] for t in _robot.JOINT_TYPES])

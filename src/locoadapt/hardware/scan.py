@@ -59,18 +59,28 @@ def scan(port: str, baud: int = 1_000_000, ids: Iterable[int] | None = None,
                     raise UserError(f"servo ID {dxl_id}: expected 0..252")
                 model, result, _ = ph.ping(handler, int(dxl_id))
                 if result == sdk.COMM_SUCCESS:
-                    fw, r2, _ = ph.read1ByteTxRx(handler, int(dxl_id),
-                                                 ct.FIRMWARE_VERSION.address)
-                    found[int(dxl_id)] = (int(model), int(fw) if r2 == sdk.COMM_SUCCESS else -1)
+                    fw = _read1(sdk, ph, handler, int(dxl_id), ct.FIRMWARE_VERSION.address)
+                    found[int(dxl_id)] = (int(model), -1 if fw is None else fw)
         out = []
         for dxl_id in sorted(found):
             model, fw = found[dxl_id]
-            bits, result, _ = ph.read1ByteTxRx(handler, dxl_id, ct.HARDWARE_ERROR_STATUS.address)
+            bits = _read1(sdk, ph, handler, dxl_id, ct.HARDWARE_ERROR_STATUS.address)
             out.append(ServoInfo(dxl_id, model, ct.MODEL_NAMES.get(model, "unknown"), fw,
-                                 int(bits) if result == sdk.COMM_SUCCESS else None))
+                                 bits))
         return out
     finally:
         handler.closePort()
+
+
+def _read1(sdk, ph, handler, dxl_id: int, address: int, attempts: int = 5) -> int | None:
+    """One byte, retried (a late reply of the last try is flushed); None if unreadable."""
+    for k in range(attempts):
+        if k:
+            handler.clearPort()
+        data, result, _ = ph.readTxRx(handler, dxl_id, address, 1)
+        if result == sdk.COMM_SUCCESS and len(data) == 1:
+            return int(data[0])
+    return None
 
 
 def format_scan(servos: list[ServoInfo], port: str, baud: int) -> str:
