@@ -344,7 +344,8 @@ class DynamixelConfig:
             the first feedback read) before it counts as failed; 5 survives 5 % packet
             loss (a 3e-7 chance per transaction of five losses in a row).
         connect_retry_s: ... and every connect-time transaction is tried for at least
-            this long (s) before it counts as failed.
+            this long (s) before it counts as failed (after a first missing servo, the
+            other pings get the attempts only).
         watchdog_s: Bus Watchdog(98) set at reset (s, 20 ms units; 0: off): a servo
             that hears nothing for that long stops (the host died, the cable fell out).
         expected_pose_rad: (18,) joint angles the robot must be in at connect (None:
