@@ -274,7 +274,8 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
         out["messages"] = list(getattr(plant.plant, "messages", []))
         out["clipped_commands"] = int(plant.status.total_clipped)
         if plant.status.message:
-            out["fault"] = plant.status.message.removeprefix("locoadapt: ")
+            out["fault"] = plant.status.message.removeprefix("locoadapt: ").split(
+                ": holding")[0]
     if pacer is not None:
         out["pacing"] = pacer.stats().as_dict()
         out["timing"] = timing_health(pacer)

@@ -233,6 +233,8 @@ def _hardware_error_line(status: PlantStatus, port: str) -> str:
     error 0x20 (overload) ..."), with the way out."""
     reason = (status.message or "a servo reports a hardware error").removeprefix(
         "locoadapt: ").split(": holding")[0]
-    ids = ",".join(str(i) for i in sorted(status.hardware_errors))
+    ids = ",".join(str(i) for i, bits in sorted(status.hardware_errors.items()) if bits)
+    if not ids:     # a bus watchdog: the next run clears it
+        return f"{reason}; torque turned off on every servo"
     return (f"{reason}; torque turned off on every servo (reboot the servo with "
             f"`locoadapt servo reboot --port {port} --ids {ids}` after fixing the cause)")

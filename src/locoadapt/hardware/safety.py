@@ -41,10 +41,12 @@ SIT_SETTLE_S = 0.5
 
 WATCHDOG_UNIT_S = 0.020
 """Bus Watchdog(98) unit: 20 ms (e-manual)."""
-WATCHDOG_S = 0.1
-"""Bus Watchdog set at start: 100 ms (5 units, 6 ticks at 60 Hz). A servo that hears no
+WATCHDOG_S = 0.24
+"""Bus Watchdog set at start: 240 ms (12 units of 20 ms, 14 ticks at 60 Hz). A servo that hears no
 instruction packet for that long stops where it is (e-manual: Goal values become
-read-only, Bus Watchdog reads -1) until the watchdog is cleared."""
+read-only, Bus Watchdog reads -1) until the watchdog is cleared (the next run does).
+100 ms tripped in an ordinary 30 s run on the 2-core development machine under a load of
+about 12 (the loop stalled once for longer)."""
 
 HARDWARE_FAULT_EXIT = 3
 """Exit status of a command that a hardware fault ended (a servo error, a lost bus or
