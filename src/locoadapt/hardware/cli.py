@@ -157,7 +157,7 @@ direction of each servo shows."""
 
 
 def servo_calibrate(port: str, out_path, baud: int = 1_000_000, ids=None, out=None,
-                    ask=input) -> int:
+                    ask=None) -> int:
     """Walk the user through the calibration and write the file (validated, atomically).
 
     1. torque off (the legs move by hand); every servo of ``ids`` (default 1..18 in joint
@@ -172,6 +172,7 @@ def servo_calibrate(port: str, out_path, baud: int = 1_000_000, ids=None, out=No
     from locoadapt.hardware.calibration import Calibration, JointLimits
 
     out = out or sys.stdout
+    ask = ask or input      # the prompts (tests and other front ends pass their own)
     ids = list(range(1, _robot.N_JOINTS + 1)) if ids is None else list(ids)
     if len(ids) != _robot.N_JOINTS:
         raise UserError(f"--ids: need {_robot.N_JOINTS} IDs in joint order "

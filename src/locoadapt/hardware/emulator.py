@@ -1141,10 +1141,10 @@ def serve(config: EmulatorConfig, out=None, stop: threading.Event | None = None)
     out = out or sys.stdout
     ids = config.ids
     with BusEmulator(config) as emu:
-        print(f"locoadapt emulator ({config.mode} mode, {len(ids)} x XM430-W350, IDs "
-              f"{ids[0]}..{ids[-1]}): {emu.port}", file=out, flush=True)
         waiter = stop or threading.Event()
-        try:
+        try:    # Ctrl-C right after the port line is still a clean stop
+            print(f"locoadapt emulator ({config.mode} mode, {len(ids)} x XM430-W350, IDs "
+                  f"{ids[0]}..{ids[-1]}): {emu.port}", file=out, flush=True)
             while not waiter.wait(0.5):
                 if emu.error is not None:
                     print(f"locoadapt emulator: failed: {emu.error}", file=out, flush=True)

@@ -1,0 +1,104 @@
+"""Docs that run: every ``locoadapt ...`` command of the README's "Running on the real
+MORF" section and of docs/real_robot.md, executed against the emulator (the port, the
+calibration file and the log path substituted), in the order the docs give them. A new
+command in those texts is picked up by the extraction; one that cannot run fails here."""
+
+from __future__ import annotations
+
+import re
+import shlex
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("dynamixel_sdk")
+
+from locoadapt.cli import main  # noqa: E402
+from locoadapt.hardware import _robot  # noqa: E402
+from locoadapt.hardware.calibration import Calibration  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def documented_commands() -> list[tuple[str, str]]:
+    """(source, command) of every `locoadapt ...` code span, in order."""
+    readme = (ROOT / "README.md").read_text()
+    a = readme.index("### Running on the real MORF")
+    b = readme.index("\n### ", a + 1)
+    out = []
+    for source, text in (("README.md", readme[a:b]),
+                         ("docs/real_robot.md", (ROOT / "docs/real_robot.md").read_text())):
+        for span in re.findall(r"`(locoadapt [^`]*)`", text):
+            out.append((source, " ".join(span.split())))
+    return out
+
+
+def test_the_docs_name_the_robot_commands():
+    cmds = [c for _, c in documented_commands()]
+    for sub in ("servo scan", "servo check", "servo calibrate", "servo read", "servo reboot",
+                "run --backend dynamixel", "emulate --mode servo"):
+        assert any(c.startswith(f"locoadapt {sub}") for c in cmds), sub
+    assert not [c for c in cmds if "..." in c or "|" in c]     # no pseudo-commands
+
+
+def _stand(emu) -> None:
+    """The user puts the robot back in the standing pose (torque is off)."""
+    with emu._lock:
+        emu.physics.model.position[:] = Calibration.default().joint_to_servo_rad(
+            _robot.STANDING_POSE_RAD)
+        emu.physics.model.velocity[:] = 0.0
+
+
+def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatch, lines):
+    from locoadapt.hardware.cli import CALIBRATION_SECOND_POSE_RAD
+
+    emu = make_emulator()
+    second = np.array([CALIBRATION_SECOND_POSE_RAD[t] for t in _robot.JOINT_TYPES])
+    poses = []
+
+    def user(prompt=""):          # the two poses of `servo calibrate`, played by the bus
+        pose = np.zeros(18) if not poses else second
+        poses.append(pose)
+        with emu._lock:
+            emu.physics.model.position[:] = Calibration.default().joint_to_servo_rad(pose)
+            emu.physics.model.velocity[:] = 0.0
+        return ""
+
+    monkeypatch.setattr("builtins.input", user)
+    ran = []
+    for source, command in documented_commands():
+        argv = shlex.split(command)[1:]
+        argv = [tmp_path / "cal.json" if a in ("CAL.json", "morf_calibration.json") else
+                tmp_path / "first.csv" if a == "first.csv" else
+                emu.port if a == "/dev/ttyUSB0" else a for a in argv]
+        argv = [str(a) for a in argv]
+        if argv[0] == "emulate":
+            for mode in ("servo", "mujoco"):     # the docs name both modes
+                args = argv[:argv.index("--mode") + 1] + [mode]
+                with subprocess.Popen([sys.executable, "-m", "locoadapt.cli", *args],
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      text=True) as proc:
+                    err = lines(proc.stderr)
+                    out = lines(proc.stdout, err)
+                    out.wait(lambda line: ": /dev/" in line, 300, f"{command}'s port line")
+                    proc.send_signal(signal.SIGINT)
+                    out.rest(300, f"{command} to stop after Ctrl-C")
+                    assert proc.wait(300) == 0, (command, err.lines)
+            ran.append(command)
+            continue
+        if argv[0] == "run":
+            _stand(emu)
+        if argv[:2] == ["servo", "calibrate"]:
+            poses.clear()
+        code = main(argv)
+        assert code == 0, (source, command)
+        if argv[:2] == ["servo", "calibrate"]:
+            assert len(poses) == 2 and (tmp_path / "cal.json").exists()
+            _stand(emu)
+        ran.append(command)
+    assert len(ran) == len(documented_commands())
+    assert (tmp_path / "first.csv").exists()
