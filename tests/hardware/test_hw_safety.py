@@ -359,3 +359,28 @@ def test_timing_health_warns_above_one_percent_late():
     for _ in range(200):
         pacer.wait()
     assert timing_health(pacer)["warning"] is False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_and_sigterm_sit_down_before_torque_off(make_emulator, until, sig):
+    emu = make_emulator()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "locoadapt.cli", "run", "--backend", "dynamixel", "--port",
+         emu.port, "--seconds", "600", "--latency-timer-ms", "16", "--controller", "fixed"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        until(lambda: all(emu.torque_enabled().values()) or proc.poll() is not None, 300,
+              "the run to turn torque on")
+        n = emu.stats.by_instruction[0x83]
+        until(lambda: emu.stats.by_instruction[0x83] > n + 150 or proc.poll() is not None,
+              300, "the ramp and some gait ticks (150 goal writes)")
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert not any(emu.torque_enabled().values())
+    joints = Calibration.default().servo_to_joint_rad(emu.servo_positions_rad())
+    assert np.abs(joints - REST_POSE_RAD).max() < 0.05     # sat down, then torque off
