@@ -152,11 +152,14 @@ def hil_vs_sim(seconds: float = 30.0, latency_timer_ms: float = 2.0) -> dict:
 
     weights = load_shipped()
     with BusEmulator(EmulatorConfig(mode="mujoco")) as emu:
+        # no sit-down: walking ends where torque goes off
         bus = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=seconds,
-                                  latency_timer_ms=latency_timer_ms), weights)
+                                  latency_timer_ms=latency_timer_ms, sit=False), weights)
         log = emu.body_log()
+        t_off = min(e[0] for e in emu.torque_log() if not e[2])
     t, x = log[:, 0], log[:, 1]
-    walking = t >= t[-1] - seconds + 1.0        # the last ``seconds`` minus the 1 s hold
+    # the last ``seconds`` before torque off, minus the 1 s hold
+    walking = (t >= t_off - seconds + 1.0) & (t <= t_off)
     v_bus = float((x[walking][-1] - x[walking][0]) / (t[walking][-1] - t[walking][0]))
     sim = run_robot(RunConfig(backend="sim", seconds=seconds), weights)
     return {"seconds": seconds, "speed_bus_mps": v_bus, "speed_sim_mps": sim["speed_mps"],
