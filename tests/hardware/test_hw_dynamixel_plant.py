@@ -38,6 +38,8 @@ def make_plant(emu, messages=None, calibration=None, **kw) -> DynamixelPlant:
     kw.setdefault("latency_timer_ms", TEST_LATENCY_MS)
     kw.setdefault("control_rate_hz", 20.0)
     kw.setdefault("torque_off_timeout_s", 0.3)  # 6 ticks at 20 Hz
+    kw.setdefault("watchdog_s", 1.0)  # the watchdog's own tests set it; a loaded machine
+    #                                   may stall an unpaced loop for 0.1 s
     log = messages.append if messages is not None else (lambda line: None)
     return DynamixelPlant(DynamixelConfig(emu.port, **kw), calibration=calibration, log=log)
 
@@ -87,10 +89,10 @@ def test_commands_outside_the_limits_are_clipped_never_sent(emulator):
         assert plant.limiter.total_clipped == 4
 
 
-def _connect_error(emu, calibration=None, **kw) -> str:
+def _connect_error(emu, calibration=None, error=UserError, **kw) -> str:
     before = emu.goal_counts()
     plant = make_plant(emu, calibration=calibration, **kw)
-    with pytest.raises(UserError) as info:
+    with pytest.raises(error) as info:
         plant.reset()
     msg = str(info.value)
     assert "\n" not in msg
@@ -146,13 +148,17 @@ def test_servo_in_the_wrong_operating_mode(emulator):
     assert sdk.PacketHandler(2.0).write1ByteTxRx(port, 7, ct.OPERATING_MODE.address, 1)[0] == 0
     port.closePort()
     msg = _connect_error(emulator)
-    assert msg.startswith("servo 7 (lh_tc) is in operating mode 1 (velocity)")
+    assert msg.startswith("preflight check operating_mode failed: servo 7 (lh_tc): "
+                          "operating_mode is 1 (velocity), expected 3 (position control)")
+    assert "--fix" in msg
 
 
-def test_hardware_error_at_connect(emulator):
+def test_hardware_error_at_connect_is_a_fault_naming_the_reboot(emulator):
     emulator.inject_hardware_error(10, ct.HardwareError.OVERHEATING)
-    msg = _connect_error(emulator)
-    assert msg.startswith("servo 10 (rf_tc) reports a hardware error (0x04: overheating)")
+    msg = _connect_error(emulator, error=BusFault)
+    assert msg.startswith("servo 10 (rf_tc) reports hardware error 0x04 (overheating)")
+    assert f"locoadapt servo reboot --port {emulator.port} --ids 10" in msg
+    assert not isinstance(BusFault("x"), UserError)   # a fault, not bad input
 
 
 # --- faults during operation -----------------------------------------------------------
@@ -308,16 +314,20 @@ _LOOP_SCRIPT = textwrap.dedent("""
     from locoadapt.hardware.pacing import Pacer
 
     with BusEmulator() as emu:
-        plant = DynamixelPlant(DynamixelConfig(emu.port, latency_timer_ms=1))
+        # the SDK's default 16 ms latency figure and up to 30 s of connect retries:
+        # generous on a loaded machine (this test is about signals, not timing)
+        plant = DynamixelPlant(DynamixelConfig(emu.port, watchdog_s=1.0,
+                                               connect_retry_s=30.0))
         try:
             with plant:
                 plant.reset()
                 pacer = Pacer(60.0)
                 pacer.start()
-                print("running", flush=True)
                 while True:
                     pacer.wait()
                     plant.step(_robot.STANDING_POSE_RAD[None])
+                    if plant.tick == 5:
+                        print("running", flush=True)
         except KeyboardInterrupt:
             print(json.dumps({"torque_on": any(emu.torque_enabled().values()),
                               "ticks": plant.tick}), flush=True)
@@ -326,23 +336,25 @@ _LOOP_SCRIPT = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signals_turn_torque_off(sig):
+def test_signals_turn_torque_off(sig, lines):
+    """Event-driven: waits for the loop's "running" line, then for its JSON line after the
+    signal; the timeouts are failsafes (idle: about 2 s to start, 0.1 s to stop)."""
     proc = subprocess.Popen([sys.executable, "-c", _LOOP_SCRIPT], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    err = lines(proc.stderr)
+    out = lines(proc.stdout, err)
     try:
-        line = proc.stdout.readline().strip()
-        if line != "running":
-            proc.kill()
-            pytest.fail(f"loop did not start: {line!r} {proc.communicate()[1]}")
+        out.wait(lambda line: line == "running", 300, "the loop's 'running' line")
         proc.send_signal(sig)
-        out, err = proc.communicate(timeout=90)
+        result = json.loads(out.wait(lambda line: line.startswith("{"), 300,
+                                     f"the JSON line after signal {sig}"))
+        proc.wait(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
-    result = json.loads(out.strip().splitlines()[-1])
-    assert result["torque_on"] is False and result["ticks"] >= 0
+    assert proc.returncode == 130, err.lines
+    assert result["torque_on"] is False and result["ticks"] > 0
 
 
 def test_move_to_ramps_to_the_target(emulator):
