@@ -1068,5 +1068,8 @@ def _more(n: int) -> str:
 
 def _raise_keyboard_interrupt(signum, frame):
     """SIGTERM / SIGHUP behave like Ctrl-C: unwind, and the plant's cleanup turns torque
-    off."""
+    off; the signal is noted so that the command exits with 128 + its number."""
+    from locoadapt import signals
+
+    signals.note(signum)
     raise KeyboardInterrupt(f"signal {signum}")
