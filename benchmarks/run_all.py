@@ -28,10 +28,13 @@ if SRC.is_dir() and str(SRC) not in sys.path:
     sys.path.insert(1, str(SRC))
 
 
-EXPECTED_S = {"bench_bus": 25.0, "bench_controller": 12.0, "bench_hil": 45.0,
-              "bench_learning": 25.0, "bench_sim": 50.0, "bench_sweep": 240.0}
-"""Seconds each benchmark took on an idle 2-core machine (`make bench`, measured); a
-benchmark not listed is expected to take 30 s."""
+EXPECTED_S = {"bench_bus": 15.0, "bench_controller": 10.0, "bench_hil": 35.0,
+              "bench_learning": 12.0, "bench_sim": 15.0, "bench_sweep": 237.0}
+"""First-run estimates of each benchmark's seconds on an idle 2-core machine. Measured:
+the whole of `make bench` took 5.4 min there, 237 s of it the Ray sweep benchmark; the
+split of the other 87 s between the other five is an estimate. After a run, the times
+measured on this machine (runs/bench/durations.json) replace these. A benchmark not
+listed is expected to take 30 s."""
 
 DURATIONS = HERE.parent / "runs" / "bench" / "durations.json"
 
