@@ -380,7 +380,7 @@ def test_ctrl_c_and_sigterm_sit_down_before_torque_off(make_emulator, until, sig
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + sig, err           # 130 Ctrl-C, 143 SIGTERM
     assert not any(emu.torque_enabled().values())
     joints = Calibration.default().servo_to_joint_rad(emu.servo_positions_rad())
     assert np.abs(joints - REST_POSE_RAD).max() < 0.05     # sat down, then torque off
