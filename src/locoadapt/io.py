@@ -156,10 +156,12 @@ MAX_INPUT_BYTES: dict[str, int] = {
     "sweep": 4 << 20,
     "checkpoint": 256 << 20,
     "physics-study results": 64 << 20,
+    "calibration": 1 << 20,
 }
 """The largest file :func:`load_json` / :func:`read_input` reads, per format (the ``what``
 of the call): layouts 4 MiB, weights 16 MiB, run configs 1 MiB, sweep files 4 MiB,
-checkpoints 256 MiB, physics-study results 64 MiB; any other format
+checkpoints 256 MiB, physics-study results 64 MiB, servo calibrations 1 MiB; any other
+format
 :data:`MAX_JSON_BYTES`. The project's own files are far smaller (a layout is 3 kB, the
 shipped weights 60 kB, a 100-iteration checkpoint 0.3 MB): a larger file is not one of
 them (``/dev/zero`` given as a file is refused as not a regular file, before reading)."""

@@ -45,3 +45,24 @@ def test_a_trial_shorter_than_the_metrics_window_is_null_with_its_reason(tmp_pat
                    for v in s[phase].values()), phase
     out = capsys.readouterr().out
     assert "nan" not in out.lower()
+
+
+def test_evaluation_shorter_than_a_success_window_is_null_with_its_reason():
+    """The steering task's success measure is the heading error over the last 5 s: a 2 s
+    evaluation cannot measure it, so it is null with that reason (not a value from 2 s);
+    the full-length measure is a number."""
+    import dataclasses
+
+    from locoadapt.experiments.evaluate import rollouts, summarize
+    from locoadapt.learn.weights import load_shipped
+    from locoadapt.tasks import get_task
+    from locoadapt.tasks.steer import STEER
+
+    weights = load_shipped()
+    short = dataclasses.replace(get_task("steer"), duration_s=2.0)
+    rep = summarize(short, rollouts(short, weights, 2, 0, (STEER,), threads=1))
+    stat = rep["heading_error_last5s_rad"]
+    assert stat["mean"] is None and stat["values"] == [None, None]
+    assert set(stat["null"]) == {"0", "1"}
+    assert "shorter than this measure's last 5 s" in stat["null"]["0"]
+    assert rep["speed_mps"]["mean"] is not None        # the other metrics still computed

@@ -84,7 +84,7 @@ def test_validation_names_file_and_field(tmp_path, change, field):
 
 
 def test_unreadable_and_invalid_json(tmp_path):
-    with pytest.raises(UserError, match="cannot read"):
+    with pytest.raises(UserError, match="calibration file .*missing.json not found"):
         Calibration.load(tmp_path / "missing.json")
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
@@ -93,6 +93,13 @@ def test_unreadable_and_invalid_json(tmp_path):
     bad.write_text("[]")
     with pytest.raises(UserError, match="top level"):
         Calibration.load(bad)
+    bad.write_text('{"version": 1, "version": 1}')
+    with pytest.raises(UserError, match="key 'version' given twice"):
+        Calibration.load(bad)
+    big = tmp_path / "big.json"
+    big.write_text(" " * (1 << 20) + "{}")          # over the documented 1 MiB cap
+    with pytest.raises(UserError, match="big.json"):
+        Calibration.load(big)
 
 
 def test_limiter_clips_and_counts():

@@ -81,7 +81,20 @@ def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:
             stat["null"] = nulls
         out[k] = stat
     out.update({k: metrics.trial_stat(v) for k, v in res.terms.items()})
-    out.update({k: metrics.trial_stat(v) for k, v in task.success(w, res.episode.episode).items()})
+    windows = task.success_windows_s()
+    recorded_s = w["yaw"].shape[1] / task.control_rate_hz
+    for k, v in task.success(w, res.episode.episode).items():
+        stat = metrics.trial_stat(v)
+        nulls = {str(i): (f"the rollout went unstable ({episode.instability(i)})"
+                          if res.unstable[i] else
+                          f"the rollout's metrics window ({recorded_s:.2f} s) is shorter than "
+                          f"this measure's last {windows[k]:g} s"
+                          if k in windows and recorded_s < windows[k] else
+                          "not computable from the rollout's samples")
+                 for i, x in enumerate(stat["values"]) if x is None}
+        if nulls:
+            stat["null"] = nulls
+        out[k] = stat
     out["reward"] = metrics.trial_stat(res.rewards)
     out["fell"] = int(((w["body_pos"][..., 2].min(axis=1) < FALL_HEIGHT_M) | res.unstable).sum())
     out["n"] = int(len(res.rewards))

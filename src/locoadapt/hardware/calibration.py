@@ -201,15 +201,26 @@ class Calibration:
     @classmethod
     def load(cls, path: str | Path, limits: JointLimits | None = None) -> Calibration:
         """Read and validate a calibration file (:class:`UserError` on any problem)."""
+        from locoadapt.io import read_input
+
         path = Path(path)
+        raw = read_input(path, "calibration")   # a regular file, at most 1 MiB, or one line
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as err:
-            raise UserError(f"{path}: cannot read calibration file ({err.strerror})") from None
+            text = raw.decode("utf-8")
         except UnicodeDecodeError:
             raise UserError(f"{path}: not valid JSON (not UTF-8 text)") from None
+
+        def unique(pairs):
+            seen = set()
+            for key, _ in pairs:
+                if key in seen:
+                    raise UserError(f"{path}: key {key!r} given twice (each field may "
+                                    "appear once)")
+                seen.add(key)
+            return dict(pairs)
+
         try:
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=unique)
         except json.JSONDecodeError as err:
             raise UserError(f"{path}: not valid JSON (line {err.lineno}: {err.msg})") from None
         except RecursionError:

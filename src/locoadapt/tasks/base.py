@@ -159,5 +159,13 @@ class Task:
 
     def success(self, w: Mapping[str, np.ndarray], episode: Episode) -> dict[str, np.ndarray]:
         """The task's own success measures of a recorded episode (name -> (n,)); the
-        evaluation reports them next to the metrics. Empty for the base task."""
+        evaluation reports them next to the metrics. Empty for the base task. A measure
+        over a final window (see :meth:`success_windows_s`) is NaN where the recording is
+        shorter than that window."""
+        return {}
+
+    def success_windows_s(self) -> dict[str, float]:
+        """The success measures taken over the last seconds of an episode: name -> window
+        (s). An evaluation shorter than a window reports that measure as null with this
+        reason, never a value from fewer samples. Empty for the base task."""
         return {}

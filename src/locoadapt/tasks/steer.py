@@ -60,9 +60,15 @@ class SteerTask(Task):
         return Episode(target_heading_rad=target, target_time_s=TARGET_TIME_S)
 
     def success(self, w, episode: Episode) -> dict[str, np.ndarray]:
-        k0 = max(w["yaw"].shape[1] - int(LAST_SECONDS_HEADING * self.control_rate_hz), 0)
+        n_last = int(LAST_SECONDS_HEADING * self.control_rate_hz)
+        if w["yaw"].shape[1] < n_last:          # shorter than the window: not measurable
+            return {"heading_error_last5s_rad": np.full(w["yaw"].shape[0], np.nan)}
+        k0 = w["yaw"].shape[1] - n_last
         return {"heading_error_last5s_rad": metrics.heading_error(
             w["yaw"][:, k0:], w["desired_heading"][:, k0:])}
+
+    def success_windows_s(self) -> dict[str, float]:
+        return {"heading_error_last5s_rad": LAST_SECONDS_HEADING}
 
 
 def make_steer_task(robot: RobotSpec) -> Task:
