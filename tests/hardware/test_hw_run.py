@@ -38,13 +38,16 @@ def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path)
     0.03 rad, mean 0.001 rad, from position quantisation and bus timing)."""
     weights = load_shipped()
     fixed = ControllerSpec(adaptive=False, frequency_hz=0.30)
-    emu = make_emulator(time_scale=SCALE)
+    # real time (scale 1), not the other tests' 4x: the emulated servos move with the wall
+    # clock, so this fidelity check needs each 16.7 ms tick on time; at 4x (4.2 ms ticks)
+    # a loaded machine's late ticks alone broke the 0.005 rad mean
+    emu = make_emulator(time_scale=1.0)
     bus = run_robot(RunConfig(backend="dynamixel", controller=fixed, port=emu.port,
-                              seconds=10, time_scale=SCALE, latency_timer_ms=2,
+                              seconds=10, time_scale=1.0, latency_timer_ms=2,
                               log=tmp_path / "bus.csv"), weights)
     assert set(emu.torque_enabled().values()) == {False}            # torque ends off
     direct = run_robot(RunConfig(backend="servo-model", controller=fixed, seconds=10,
-                                 time_scale=SCALE, log=tmp_path / "direct.csv"), weights)
+                                 time_scale=1.0, log=tmp_path / "direct.csv"), weights)
     a, rows = _positions(tmp_path / "bus.csv")
     b, _ = _positions(tmp_path / "direct.csv")
     assert bus["safe_state"] == direct["safe_state"] == "ok" and len(a) == len(b) == 600
