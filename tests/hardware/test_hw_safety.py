@@ -1,14 +1,16 @@
 """Safety on the robot path (issue 21), against the emulator through the real SDK: no jump
 at the start and a per-joint command rate limit on every back end, the sit-down before
-torque off (the body height in MuJoCo mode), the bus watchdog after ``kill -9``, the
-preflight checks and ``--fix``, the tight connect check, a fault in the ramp, the servo
-commands (read, calibrate, check, reboot, scan --all-bauds), the exclusive port and the
-timing health report."""
+torque off (the body height in MuJoCo mode), the guardian that turns torque off after
+``kill -9`` of the run, the bus watchdog when the guardian dies too, the preflight checks
+and ``--fix``, the tight connect check, a fault in the ramp, the servo commands (read,
+calibrate, check, reboot, scan --all-bauds), the exclusive port and the timing health
+report."""
 
 from __future__ import annotations
 
 import csv
 import io
+import os
 import signal
 import subprocess
 import sys
@@ -25,8 +27,11 @@ from locoadapt.experiments.course import ControllerSpec  # noqa: E402
 from locoadapt.experiments.run_robot import RunConfig, run_robot, timing_health  # noqa: E402
 from locoadapt.hardware import _robot  # noqa: E402
 from locoadapt.hardware import control_table as ct  # noqa: E402
+from locoadapt.hardware import protocol as pr  # noqa: E402
 from locoadapt.hardware.calibration import Calibration  # noqa: E402
-from locoadapt.hardware.dynamixel import DynamixelConfig, DynamixelPlant  # noqa: E402
+from locoadapt.hardware.dynamixel import DynamixelConfig, DynamixelPlant, open_port  # noqa: E402
+from locoadapt.hardware.guardian import MODULE as GUARDIAN_MODULE  # noqa: E402
+from locoadapt.hardware.guardian import Guardian  # noqa: E402
 from locoadapt.hardware.pacing import Pacer  # noqa: E402
 from locoadapt.hardware.safety import (  # noqa: E402
     MAX_JOINT_SPEED_RADPS,
@@ -157,36 +162,180 @@ def test_reboot_clears_a_hardware_error(make_emulator, capsys):
     assert emu.read_entry(5, ct.HARDWARE_ERROR_STATUS) == 0
 
 
-def test_kill_9_trips_every_servos_bus_watchdog(make_emulator, until):
-    """The host dies (SIGKILL, no cleanup): every servo's Bus Watchdog trips within the
-    watchdog time of the last packet; the servo stops where it is and refuses new goals
-    (the XM430 firmware keeps torque on and holds, as the e-manual describes)."""
-    import dynamixel_sdk as sdk
+def _guardians(port: str) -> dict[int, int]:
+    """PID -> parent PID of every living guardian process of ``port`` (an exited one
+    that its new parent has not reaped yet, a zombie, counts as gone)."""
+    found = {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as f:
+                argv = f.read().split(b"\0")
+            with open(f"/proc/{name}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if GUARDIAN_MODULE.encode() in argv and port.encode() in argv and fields[0] != "Z":
+            found[int(name)] = int(fields[1])
+    return found
 
-    emu = make_emulator()
+
+def _walking_run(emu, until, **popen):
+    """A ``run --backend dynamixel`` subprocess, walking (torque on, 30 more packets);
+    returns it and its guardian's PID."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "locoadapt.cli", "run", "--backend", "dynamixel", "--port",
          emu.port, "--seconds", "600", "--latency-timer-ms", "16"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **popen)
     try:
-        until(lambda: all(emu.torque_enabled().values()) and proc.poll() is None, 300,
+        until(lambda: all(emu.torque_enabled().values()) or proc.poll() is not None, 300,
               "the run to turn torque on")
         n = emu.stats.packets_in
-        until(lambda: emu.stats.packets_in > n + 100, 300, "the run's ticks")
-        assert all(emu.read_entry(i, ct.BUS_WATCHDOG) == round(WATCHDOG_S / 0.02)
-                   for i in range(1, 19))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(300)
+        until(lambda: emu.stats.packets_in > n + 30 or proc.poll() is not None, 300,
+              "the run's ticks")
+        assert proc.poll() is None, proc.communicate()[1]
+        guardians = _guardians(emu.port)
+        assert list(guardians.values()) == [proc.pid], guardians    # the run's child
+    except BaseException:
+        proc.kill()
+        proc.communicate()
+        raise
+    return proc, next(iter(guardians))
+
+
+@pytest.mark.parametrize("target", ["process", "group"])
+def test_kill_9_of_the_run_the_guardian_turns_torque_off_in_the_watchdog_time(
+        make_emulator, until, target):
+    """SIGKILL of the run (or of its whole process group): the guardian, in a session of
+    its own, turns torque off on all 18 servos within WATCHDOG_S of the run's last packet
+    (before any watchdog trips), nothing turns it on again, and the guardian is gone."""
+    emu = make_emulator()
+    proc, guardian = _walking_run(emu, until, start_new_session=target == "group")
+    try:
+        if target == "group":
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            proc.send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)  # its stderr ends when the guardian exits
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+            proc.communicate()
+    assert proc.returncode == -signal.SIGKILL
+    until(lambda: not _guardians(emu.port), 60, "the guardian to exit")
+    log = list(emu.instruction_log)
+    # the guardian's first packet: the broadcast Write of Torque Enable (the run never
+    # sends one); every packet before it is the run's
+    k = log.index(next(e for e in log if e[1:] == (0x03, 0xFE, ct.TORQUE_ENABLE.address)))
+    t_last = log[k - 1][0]
+    assert (0x83, 0xFE, ct.GOAL_POSITION.address) in [e[1:] for e in log[k - 4:k]]  # walking
+    off = {}
+    for t, dxl_id, on, _ in emu.torque_log():
+        if t > t_last and not on:
+            off.setdefault(dxl_id, t)
+    assert sorted(off) == list(range(1, 19))
+    assert max(off.values()) - t_last < WATCHDOG_S, (max(off.values()) - t_last)
+    assert not emu.watchdog_trips          # torque went off before any watchdog tripped
+    assert not [w for w in emu.torque_enable_writes if w[0] > t_last and w[2] != 0]
+    assert not any(emu.torque_enabled().values())
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"locoadapt guardian: the run (process {proc.pid}) died without turning torque off")
+    assert lines[0].endswith("18 of 18 servos confirm"), lines
+    assert guardian not in _guardians(emu.port)
+
+
+def test_a_normal_end_leaves_no_guardian_and_the_guardian_writes_nothing(make_emulator):
+    emu = make_emulator(time_scale=4.0)
+    seen, stop = {}, threading.Event()
+
+    def watch():                    # the guardian lives while the run does
+        while not stop.is_set():
+            seen.update(_guardians(emu.port))
+            stop.wait(0.02)
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    try:
+        out = run_robot(RunConfig(backend="dynamixel", controller=FIXED, port=emu.port,
+                                  seconds=0.2, time_scale=4.0, latency_timer_ms=16,
+                                  watchdog_s=0.5, sit=False), load_shipped())
+    finally:
+        stop.set()
+        thread.join(30)
+    assert out["safe_state"] == "ok"
+    assert len(seen) == 1 and list(seen.values()) == [os.getpid()], seen  # it ran
+    assert not _guardians(emu.port)
+    log = list(emu.instruction_log)
+    # the last packet on the bus is the run's own confirmed torque off of servo 18; no
+    # broadcast Write (the guardian's first packet) ever came
+    assert log[-1][1:] == (0x03, 18, ct.TORQUE_ENABLE.address), log[-3:]
+    assert not [e for e in log if e[1:3] == (0x03, 0xFE)]
+    assert not any(emu.torque_enabled().values())
+
+
+def test_the_guardian_resynchronises_after_a_half_written_packet(emulator, until):
+    """A run killed in the middle of writing a packet leaves half of it on the bus: the
+    guardian's padding completes it (a CRC error, dropped) and its own packets arrive."""
+    import dynamixel_sdk as sdk
+
+    port = open_port(emulator.port, 1_000_000)
+    guardian = None
+    try:
+        ph = sdk.PacketHandler(2.0)
+        for dxl_id in range(1, 19):
+            until(lambda i=dxl_id: ph.write1ByteTxRx(port, i, ct.TORQUE_ENABLE.address, 1)
+                  == (0, 0), 60, "a confirmed torque on")
+        guardian = Guardian.start(port.ser.fileno(), port._lock.fileno(), emulator.port,
+                                  1_000_000, 16.0, tuple(range(1, 19)),
+                                  ct.TORQUE_ENABLE.address)
+        guardian.wait_ready()
+        goals = pr.sync_write(ct.GOAL_POSITION.address, 4,
+                              {i: (2048).to_bytes(4, "little") for i in range(1, 19)})
+        port.writePort(goals[:len(goals) // 2])     # 52 of its 104 bytes
+        t_half = emulator.now()
+        guardian.stop(done=False)       # end of file: as when the run dies
+        assert guardian.proc.returncode == 0
+    finally:
+        if guardian is not None and guardian.proc.poll() is None:
+            guardian.proc.kill()
+            guardian.proc.wait()
+        port.closePort()
+    assert emulator.stats.corrupt_in == 1       # the half packet, completed by the padding
+    off = [e for e in emulator.torque_log() if e[0] > t_half and not e[2]]
+    assert sorted(e[1] for e in off) == list(range(1, 19))
+    assert not any(emulator.torque_enabled().values())
+
+
+def test_kill_9_of_the_run_and_its_guardian_trips_every_servos_bus_watchdog(make_emulator,
+                                                                           until):
+    """The host dies with its guardian (a power cut: SIGKILL of both, no cleanup): every
+    servo's Bus Watchdog trips within the watchdog time of the last packet; the servo
+    stops where it is and refuses new goals (the XM430 firmware keeps torque on and holds,
+    as the e-manual describes)."""
+    import dynamixel_sdk as sdk
+
+    emu = make_emulator()
+    proc, guardian = _walking_run(emu, until)
+    try:
+        assert all(emu.read_entry(i, ct.BUS_WATCHDOG) == round(WATCHDOG_S / 0.02)
+                   for i in range(1, 19))
+        os.kill(guardian, signal.SIGKILL)
+        until(lambda: guardian not in _guardians(emu.port), 60, "the guardian to die")
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     until(lambda: len({t[1] for t in emu.watchdog_trips}) == 18, 300,
           "every servo's watchdog to trip")
     silent = [t[2] for t in emu.watchdog_trips]
     # tripped at the watchdog time (+ the serving thread's wake-up on this machine)
     assert min(silent) > WATCHDOG_S and max(silent) < WATCHDOG_S + 0.25, silent
     assert all(emu.read_entry(i, ct.BUS_WATCHDOG) == 0xFF for i in range(1, 19))
+    assert all(emu.torque_enabled().values())       # the firmware holds under torque
     port = sdk.PortHandler(emu.port)
     assert port.openPort()
     try:

@@ -80,6 +80,8 @@ class RunConfig:
         start_pose: one of :data:`START_POSES` (``dynamixel``).
         fix: write the right values where a preflight check fails (``dynamixel``).
         watchdog_s: the servos' Bus Watchdog (s of robot time; ``dynamixel``).
+        guardian: start the guardian process, which turns torque off if this one dies
+            (``dynamixel``; :mod:`~locoadapt.hardware.guardian`).
         log: per-tick CSV log (None: no log).
     """
 
@@ -97,6 +99,7 @@ class RunConfig:
     start_pose: str = "stand"
     fix: bool = False
     watchdog_s: float = WATCHDOG_S
+    guardian: bool = True
     log: Path | None = None
 
     def __post_init__(self) -> None:
@@ -138,7 +141,8 @@ def _plant(cfg: RunConfig, robot, on_tick):
             cfg.port, baud=check_baud(cfg.baud), control_rate_hz=wall_rate,
             latency_timer_ms=_latency_timer_ms(cfg),
             expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix,
-            watchdog_s=cfg.watchdog_s * cfg.time_scale),  # the servos' (emulated) time
+            watchdog_s=cfg.watchdog_s * cfg.time_scale,  # the servos' (emulated) time
+            guardian=cfg.guardian),
             calibration=calibration)
     return HardwarePlant(plant, robot, Pacer(wall_rate), ramp_s=cfg.ramp_s, sit=cfg.sit,
                          on_tick=on_tick)

@@ -10,6 +10,8 @@ Modules (none needs ``dynamixel_sdk`` to import except where noted):
   (``locoadapt emulate --mode servo|mujoco``).
 - :mod:`~locoadapt.hardware.dynamixel`: ``DynamixelPlant``, the back end over
   ``dynamixel_sdk`` (the ``hardware`` extra).
+- :mod:`~locoadapt.hardware.guardian`: the process that turns torque off when a run dies
+  (``kill -9``, a crash).
 - :mod:`~locoadapt.hardware.scan`: find the servos on a bus.
 - :mod:`~locoadapt.hardware.pacing`: the 60 Hz real-time pacer.
 - :mod:`~locoadapt.hardware.plant`: the observation / status types both plants return.

@@ -253,6 +253,10 @@ class PortLock:
         except OSError:
             pass
 
+    def fileno(self) -> int:
+        """The descriptor holding the lock (-1 once released)."""
+        return self._fd
+
     def release(self) -> None:
         import os
 
@@ -352,6 +356,9 @@ class DynamixelConfig:
             only the joint-limit check), within ``pose_tolerance_rad``.
         pose_tolerance_rad: the connect check's tolerance (0.1 rad, 5.7 degrees).
         fix: write the right values where a preflight check fails (EEPROM, torque off).
+        guardian: start the guardian process (:mod:`~locoadapt.hardware.guardian`) at
+            connect, before torque can go on: if this process dies without turning
+            torque off (``kill -9``, a crash), the guardian turns it off on every servo.
     """
 
     port: str
@@ -373,6 +380,7 @@ class DynamixelConfig:
     expected_pose_rad: tuple[float, ...] | None = None
     pose_tolerance_rad: float = 0.1
     fix: bool = False
+    guardian: bool = False
 
     def __post_init__(self) -> None:
         if self.read_mode not in ("sync", "fast"):
@@ -445,6 +453,7 @@ class DynamixelPlant:
         self._eeprom: dict[int, bytes] = {}
         self._signals_installed: dict[int, object] = {}
         self._atexit = False
+        self.guardian = None
         self._reset_counters()
 
     # ------------------------------------------------------------------ lifecycle
@@ -476,6 +485,8 @@ class DynamixelPlant:
         self._eeprom = {}
         self.port = open_port(cfg.port, cfg.baud, cfg.latency_timer_ms, cfg.read_block_s)
         try:
+            if cfg.guardian:    # starts while the checks below run
+                self._start_guardian()
             self.ph = sdk.PacketHandler(PROTOCOL_VERSION)
             self._check_servos()
             self._make_groups()
@@ -485,7 +496,10 @@ class DynamixelPlant:
                                 f"{self._failure_text(reading)}")
             self._store(reading)
             self._check_positions()
+            if self.guardian is not None:
+                self._wait_for_guardian()
         except BaseException:
+            self._stop_guardian()      # nothing was turned on
             self._close_port()
             raise
         self.connected = True
@@ -530,6 +544,9 @@ class DynamixelPlant:
             if self.port is not None and self.connected:
                 self._torque_off_all()
         finally:
+            # this process tried itself (and says what did not confirm): the guardian
+            # exits without writing
+            self._stop_guardian()
             self._close_port()
             self.connected = False
             self._remove_guards()
@@ -1026,6 +1043,32 @@ class DynamixelPlant:
             names = ", ".join(self.calibration.label(i) for i in failed)
             self._say(f"locoadapt: torque off not confirmed by {names} (broadcast sent)")
         self.torque_on = False
+
+    def _start_guardian(self) -> None:
+        from locoadapt.hardware.guardian import Guardian, GuardianError
+
+        lock = getattr(self.port, "_lock", None)
+        cfg = self.config
+        try:
+            self.guardian = Guardian.start(
+                self.port.ser.fileno(), -1 if lock is None else lock.fileno(), cfg.port,
+                cfg.baud, cfg.latency_timer_ms, self.ids, ct.TORQUE_ENABLE.address)
+        except GuardianError as err:
+            raise BusFault(f"{err}; torque stays off") from None
+
+    def _wait_for_guardian(self) -> None:
+        from locoadapt.hardware.guardian import GuardianError
+
+        try:
+            self.guardian.wait_ready()
+        except GuardianError as err:
+            raise BusFault(f"{err}; torque stays off") from None
+
+    def _stop_guardian(self) -> None:
+        """The guardian exits without writing (waited for)."""
+        guardian, self.guardian = self.guardian, None
+        if guardian is not None:
+            guardian.stop(done=True)
 
     def _close_port(self) -> None:
         if self.port is not None:

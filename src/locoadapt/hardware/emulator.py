@@ -112,6 +112,9 @@ OVERHEATED_TEMPERATURE_C = 81
 PWM_LIMIT_UNITS = 885
 """Present PWM(124) at full PWM (the PWM Limit default, 0.113 % per unit)."""
 MODES = ("servo", "mujoco")
+INSTRUCTION_LOG_LENGTH = 20_000
+"""Instruction packets kept in :attr:`BusEmulator.instruction_log` (about 2.5 min of a
+60 Hz loop)."""
 IDLE_SYNC_S = 0.05
 """When no packet arrives for this long (wall s), the serving thread advances the servo
 model anyway (about 1 % of a core), so a reply never waits for a long integration."""
@@ -524,6 +527,10 @@ class BusEmulator:
         self.torque_enable_writes: list[tuple[float, int, int]] = []
         """(emulated time, servo ID, value) of every write of Torque Enable, accepted or
         refused."""
+        self.instruction_log: collections.deque[tuple[float, int, int, int]] = (
+            collections.deque(maxlen=INSTRUCTION_LOG_LENGTH))
+        """(emulated time, instruction, packet ID, start address or -1) of the last
+        :data:`INSTRUCTION_LOG_LENGTH` instruction packets (who sent what, when)."""
 
     def _make_physics(self) -> Physics:
         cfg = self.config
@@ -817,6 +824,10 @@ class BusEmulator:
             self._check_watchdogs(now)  # a packet late for its watchdog comes too late
             for s in self._servos:
                 s.heard_at = now
+            p = packet.params
+            self.instruction_log.append((now, int(packet.instruction), packet.id,
+                                         p[0] | (p[1] << 8) if len(p) >= 2 and
+                                         packet.instruction != pr.Instruction.PING else -1))
         if isinstance(packet, pr.CorruptPacket):
             self.stats.corrupt_in += 1
             s = self._by_id.get(packet.id)
