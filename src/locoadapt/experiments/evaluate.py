@@ -1,4 +1,8 @@
-"""Evaluation of learned weights: seeded rollouts of a task, with and without each module."""
+"""Evaluation of learned weights: seeded rollouts of a task, with and without each module.
+
+An evaluation written to a folder also records every rollout's pose at 30 Hz
+(``recording.npz``, :mod:`locoadapt.replay.recording`) and writes ``replay.html`` (the first
+rollout with and without each module), which ``locoadapt replay DIR`` rewrites."""
 
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from locoadapt.episode import make_controller, run_episode
 from locoadapt.io import atomic_files, deferred_interrupts, save_json_atomic
 from locoadapt.learn.rollout import RolloutResult, score
 from locoadapt.learn.weights import WeightSet
+from locoadapt.replay.recording import PoseRecorder
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
 from locoadapt.tasks import SubBehaviour, Task, get_task, registered_modules
@@ -45,10 +50,11 @@ class EvaluateConfig:
 def rollouts(task: Task, weights: WeightSet, n: int, seed: int,
              enabled: Sequence[SubBehaviour], threads: int = 0,
              frequency_hz: float = 0.30, model: Any = None,
-             physics_timestep_s: float | None = None) -> RolloutResult:
+             physics_timestep_s: float | None = None,
+             poses: PoseRecorder | None = None) -> RolloutResult:
     """``n`` seeded rollouts of ``task`` with the ``enabled`` modules (the others zero), in
     ``model`` (default the task's compiled scene), at ``physics_timestep_s`` (None: the
-    robot's)."""
+    robot's); ``poses`` records their 30 Hz poses for the replay (None: not recorded)."""
     model = task.build_model() if model is None else model
     sim = BatchSimulation(model, n, task.robot, SimulationConfig(
         n_threads=threads, physics_timestep_s=physics_timestep_s))
@@ -57,7 +63,8 @@ def rollouts(task: Task, weights: WeightSet, n: int, seed: int,
                            weights.module_stack(modules, enabled),
                            ControllerConfig(frequency_hz=frequency_hz))
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
-    result = run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=INIT_NOISE_RAD)
+    result = run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=INIT_NOISE_RAD,
+                         callbacks=() if poses is None else (poses,))
     return score(task, result)
 
 
@@ -106,14 +113,19 @@ def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:
 def evaluate(cfg: EvaluateConfig, weights: WeightSet, out_dir: Path | None = None
              ) -> dict[str, Any]:
     """Evaluate ``weights``: with all of the task's modules, and without each of them;
-    writes ``evaluation.json`` and the with/without figures to ``out_dir``."""
+    writes ``evaluation.json``, the with/without figures and the replay (``recording.npz``,
+    ``replay.html``) to ``out_dir``."""
     task = replace(get_task(cfg.task, weights.robot), variation=cfg.variation)
+    poses: dict[str, tuple[PoseRecorder, tuple[str, ...]]] = {}
 
-    def run(enabled):
+    def run(enabled, key):
+        if out_dir is not None:
+            poses[key] = (PoseRecorder(), tuple(m.name for m in enabled))
         return rollouts(task, weights, cfg.rollouts, cfg.seed, enabled, cfg.threads,
-                        cfg.frequency_hz, physics_timestep_s=cfg.physics_timestep_s)
+                        cfg.frequency_hz, physics_timestep_s=cfg.physics_timestep_s,
+                        poses=poses[key][0] if key in poses else None)
 
-    results = {"with": run(task.uses_modules)}
+    results = {"with": run(task.uses_modules, "with")}
     report: dict[str, Any] = {"task": cfg.task, "seed": cfg.seed, "n": cfg.rollouts,
                               "physics_timestep_s": cfg.physics_timestep_s
                               or weights.robot.physics_timestep_s,
@@ -122,7 +134,7 @@ def evaluate(cfg: EvaluateConfig, weights: WeightSet, out_dir: Path | None = Non
                               "with": summarize(task, results["with"])}
     for m in task.uses_modules:
         key = f"without_{m.name}"
-        results[key] = run(tuple(x for x in task.uses_modules if x != m))
+        results[key] = run(tuple(x for x in task.uses_modules if x != m), key)
         report[key] = summarize(task, results[key])
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -130,7 +142,19 @@ def evaluate(cfg: EvaluateConfig, weights: WeightSet, out_dir: Path | None = Non
             save_json_atomic(out_dir / "evaluation.json", report)
             with atomic_files(out_dir) as tmp:
                 _figures(task, results, tmp)
+                _replay(tmp, out_dir.name, cfg.task, task.robot, results, poses)
     return report
+
+
+def _replay(tmp: Path, name: str, task_name: str, robot: Any,
+            results: dict[str, RolloutResult],
+            poses: dict[str, tuple[PoseRecorder, tuple[str, ...]]]) -> None:
+    """The evaluation's recording.npz and replay.html (see the module docstring)."""
+    from locoadapt.replay import write_episode_replay
+
+    runs = {k: (poses[k][0], results[k].episode, poses[k][1]) for k in results}
+    write_episode_replay(tmp, task_name, runs, robot,
+                         f"locoadapt replay: {name} (evaluate {task_name})")
 
 
 def _figures(task: Task, results: dict[str, RolloutResult], out: Path) -> None:

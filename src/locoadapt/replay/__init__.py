@@ -6,7 +6,8 @@
 - :mod:`~locoadapt.replay.scene`: the 3D scene and the robot's kinematic tree from the MJCF;
 - :mod:`~locoadapt.replay.page`: one self-contained offline HTML page (three.js inline).
 
-:func:`write_course_replay` is what a course output writes; :func:`replay` is the command.
+:func:`write_course_replay` is what a course output writes, :func:`write_episode_replay`
+what an evaluate output writes; :func:`replay` is the command.
 """
 
 from __future__ import annotations
@@ -25,13 +26,14 @@ from locoadapt.replay.recording import (
     course_recording,
     from_run_log,
     load_recording,
+    tracks_from_episode,
 )
 
 REPLAY_FILE = "replay.html"
 
 __all__ = ["MODULE_OUTPUT_CHANNEL", "RECORDING_FILE", "REPLAY_FILE", "PoseRecorder",
            "Recording", "TrialTrack", "find_source", "replay", "select_trials",
-           "write_course_replay", "write_replay_page"]
+           "write_course_replay", "write_episode_replay", "write_replay_page"]
 
 
 def select_trials(recording: Recording, trials: Sequence[int] | None) -> list[TrialTrack]:
@@ -85,6 +87,39 @@ def write_course_replay(out: Path, runs: Mapping[str, Any], layout: Any) -> list
     written = [rec.save(out / RECORDING_FILE)]
     written.append(write_replay_page(out / REPLAY_FILE, rec, select_trials(rec, None), robot,
                                      f"locoadapt replay: {out.name}"))
+    return written
+
+
+def write_episode_replay(out: Path, task: str,
+                         runs: Mapping[str, tuple[PoseRecorder, Any, Sequence[str]]],
+                         robot: Any, title: str) -> list[Path]:
+    """``recording.npz`` (every simulation of every run) and ``replay.html`` (the first
+    simulation of each run) of episodes of the task ``task`` in ``out``: ``runs`` maps a
+    label (e.g. evaluate's "with", "without_steer") to its poses, its
+    :class:`~locoadapt.episode.EpisodeResult` and the names of its enabled modules (the
+    others' outputs are 0: their pathways run, their weights are zero). A simulation that
+    did not go unstable ran its whole episode ("completed"). Nothing is written when no
+    poses were recorded."""
+    from locoadapt.tasks import registered_modules
+
+    names = [m.name for m in registered_modules()]
+    tracks = []
+    for label, (poses, result, enabled) in runs.items():
+        off = [k for k, n in enumerate(names) if n not in enabled]
+        for t in tracks_from_episode(label, poses, result):
+            if t.status == "unfinished":        # no finish line: it ran its whole episode
+                t.status = "completed"
+            if "module_output" in t.channels:
+                t.channels["module_output"][:, off] = 0.0
+            tracks.append(t)
+    if not tracks:
+        return []
+    rec = Recording(robot=robot.name, joint_names=tuple(robot.joint_names),
+                    scene={"kind": "task", "task": task}, trials=tracks,
+                    modules=tuple(names))
+    written = [rec.save(out / RECORDING_FILE)]
+    written.append(write_replay_page(out / REPLAY_FILE, rec, select_trials(rec, None), robot,
+                                     title))
     return written
 
 

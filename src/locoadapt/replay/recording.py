@@ -168,16 +168,30 @@ def tracks_from_course(run: Any) -> list[TrialTrack]:
     its ``poses``) as tracks, each up to its finish (or its instability; a trial with
     fewer than 2 finite frames is left out)."""
     poses: PoseRecorder | None = getattr(run, "poses", None)
-    if poses is None or not poses.ticks:
+    if poses is None:
         return []
-    rec, res = run.result.recording, run.result
+    return tracks_from_episode(run.label, poses, run.result, run.end_tick)
+
+
+def tracks_from_episode(label: str, poses: PoseRecorder, res: Any,
+                        end_tick: Sequence[int] | np.ndarray | None = None
+                        ) -> list[TrialTrack]:
+    """The simulations of one episode (an :class:`~locoadapt.episode.EpisodeResult`
+    ``res``, its poses recorded by ``poses``) as tracks of the controller ``label``, each
+    up to ``end_tick`` (default ``res.end_tick``) or its instability; a simulation with
+    fewer than 2 finite frames is left out. The module outputs come from the recorder's
+    ``module_output`` channel, else from its module ``signals``."""
+    if not poses.ticks:
+        return []
+    rec = res.recording
+    end_tick = res.end_tick if end_tick is None else end_tick
     frames = poses.frames()
     ticks = np.asarray(poses.ticks)
     t_all = np.asarray(poses.time_s)
     sample = np.clip(ticks - 1, 0, rec.n_recorded - 1)      # sample k: after tick k + 1
     tracks = []
     for i in range(frames.shape[0]):
-        end = int(run.end_tick[i])
+        end = int(end_tick[i])
         keep = ticks <= end
         if res.unstable[i] and np.isfinite(res.unstable_at_s[i]):
             keep &= t_all <= res.unstable_at_s[i]
@@ -193,10 +207,13 @@ def tracks_from_course(run: Any) -> list[TrialTrack]:
         if track_err is None:
             track_err = ch("tracking_error")
         desired, yaw = ch("desired_heading"), ch("yaw")
+        module_out = ch("module_output")
+        if module_out is None and "signals" in rec and rec["signals"].ndim == 4:
+            module_out = _module_leg_output(rec["signals"][i, s])
         chans = {"frequency_hz": ch("frequency_hz"), "tracking_error": track_err,
                  "heading_error": None if desired is None or yaw is None
                  else wrap_angle(desired - yaw),
-                 "module_output": ch("module_output"),
+                 "module_output": module_out,
                  "motor_performance": ch("motor_performance"),
                  "progress_m": ch("progress_m"), "section": ch("section")}
         f = frames[i, keep]
@@ -204,7 +221,7 @@ def tracks_from_course(run: Any) -> list[TrialTrack]:
         status = ("unstable" if res.unstable[i] else "completed" if math.isfinite(fin)
                   else "unfinished")
         tracks.append(TrialTrack(
-            controller=run.label, trial=i, time_s=t_all[keep], body_pos=f[:, :3],
+            controller=label, trial=i, time_s=t_all[keep], body_pos=f[:, :3],
             rpy=f[:, 3:6], joint_pos=f[:, 6:],
             channels={k: v for k, v in chans.items() if v is not None}, status=status,
             reason=res.instability(i), finished_at_s=fin if math.isfinite(fin) else None))
