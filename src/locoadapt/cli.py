@@ -308,6 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--seconds", type=_positive_float, default=10.0)
     rn.add_argument("--realtime", action="store_true", help="pace the sim backend in real time")
     rn.add_argument("--log", type=_file_path, default=None, help="per-tick CSV log")
+    rn.add_argument("--body-pose-file", type=Path, default=None,
+                    help="log the body pose from this pose file (hardware backends; e.g. "
+                    "written by `emulate --mode mujoco --pose-file`)")
 
     em = sub.add_parser("emulate", help="an emulated Dynamixel bus on a pseudo-terminal")
     em.add_argument("--mode", choices=["servo", "mujoco"], default="servo",
@@ -331,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
     em.add_argument("--seed", type=_non_negative_int, default=0)
     em.add_argument("--return-delay-time", type=_non_negative_int, default=0,
                     help="Return Delay Time(9) of every servo (2 us units; factory 250)")
+    em.add_argument("--pose-file", type=_file_path, default=None,
+                    help="mujoco mode: publish the simulated body pose to this file "
+                    "(for `run --body-pose-file`)")
 
     ps = sub.add_parser("physics-study", help="physics settings: speed against fidelity "
                         "(measured: about 12 min)")
@@ -1159,7 +1165,8 @@ def _run(args: argparse.Namespace) -> int:
                     baud=1_000_000 if args.baud is None else args.baud,
                     calibration=args.calibration, latency_timer_ms=args.latency_timer_ms,
                     realtime=args.realtime, log=args.log, sit=not args.no_sit,
-                    start_pose=args.start_pose, fix=args.fix)
+                    start_pose=args.start_pose, fix=args.fix,
+                    body_pose_file=args.body_pose_file)
     summary = _hardware_fault(lambda: run_robot(cfg, _weights(args.weights)))
     if isinstance(summary, int):
         return summary
@@ -1198,7 +1205,8 @@ def _emulate(args: argparse.Namespace) -> int:
                    wire_timing=args.wire_timing, drop=args.drop, corrupt=args.corrupt,
                    delay_ms=args.delay_ms, fault_ids=args.fault_ids, silent=args.silent,
                    hw_errors=args.hw_error, seed=args.seed,
-                   return_delay_time=args.return_delay_time)
+                   return_delay_time=args.return_delay_time,
+                   pose_file=None if args.pose_file is None else str(args.pose_file))
 
 
 def _physics_study(args: argparse.Namespace) -> int:

@@ -153,15 +153,28 @@ def test_screenshot_is_not_blank(page, tmp_path):
 
 
 def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path):
+    """A ``run --backend dynamixel`` log through the emulator's mujoco mode carries the
+    simulated body's pose (from the emulator's pose file) and replays with a moving body,
+    the page's base within 1 mm of the log."""
     pytest.importorskip("dynamixel_sdk")
+    from locoadapt.experiments.course import ControllerSpec
     from locoadapt.experiments.run_robot import RunConfig, run_robot
     from locoadapt.hardware.emulator import BusEmulator, EmulatorConfig
     from locoadapt.learn.weights import load_shipped
+    from locoadapt.replay.recording import Recording, from_run_log
+    from locoadapt.replay.scene import root_qpos0
 
-    emu = BusEmulator(EmulatorConfig()).start()           # real time: 2 s ramp + 3 s walk
+    scale = 2.0                     # 2 s ramp + 2 s walk + 2.5 s sit in 3.25 s of wall time
+    pose_file = tmp_path / "pose.bin"
+    emu = BusEmulator(EmulatorConfig(mode="mujoco", time_scale=scale,
+                                     pose_file=str(pose_file))).start()
     try:
-        out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=3,
-                                  log=tmp_path / "bus.csv"), load_shipped())
+        out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=2,
+                                  controller=ControllerSpec(adaptive=False, frequency_hz=1.0),
+                                  time_scale=scale, latency_timer_ms=16, watchdog_s=1.0,
+                                  body_pose_file=pose_file, log=tmp_path / "bus.csv"),
+                        load_shipped())
+        body = emu.body_log()
     finally:
         emu.stop()
     assert out["safe_state"] == "ok" and emu.error is None
@@ -171,16 +184,23 @@ def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path):
     assert state["ready"] and not state["errors"], state
     assert not [e for e in browser.log("browser") if e["level"] == "SEVERE"]
     assert all(u.startswith(LOCAL_URL_SCHEMES) for u in browser.requested_urls())
-    from locoadapt.replay.recording import Recording, from_run_log
-    from locoadapt.replay.scene import root_qpos0
 
     walk = Recording(MORF.name, MORF.joint_names, {"kind": "task", "task": "walk"}, [])
     model = scene_model(walk, MORF)
     (track,) = from_run_log(tmp_path / "bus.csv", MORF, root_qpos0(model, MORF)).trials
-    t = float(track.time_s[len(track.time_s) // 2])
-    browser.run("window.__replay.seek(arguments[0]);", t)
-    got = browser.run("return window.__replay.bodyPositions(0);")
-    i = int(np.searchsorted(track.time_s, t))
-    want = body_poses(model, MORF, track.body_pos[i], track.rpy[i], track.joint_pos[i])
-    err = max(np.linalg.norm(np.array(got[n]) - p) for n, p in want.items())
-    assert err < 1e-3 and np.ptp(track.joint_pos, axis=0).max() > 0.1
+    assert track.body_pose == "recorded" and np.isfinite(track.body_pos).all()
+    # the log's poses are the emulator's simulated body (its own 240 Hz log, same time base)
+    assert np.abs(track.body_pos[-1] - body[-1, 1:]).max() < 0.01
+    assert np.ptp(track.body_pos[:, 0]) > 0.02 and np.ptp(track.body_pos[:, 2]) > 0.02
+    worst = 0.0
+    for frac in (0.35, 0.6, 0.9):       # in the walk, and in the sit-down
+        i = int(frac * (track.n_frames - 1))
+        t = float(track.time_s[i])
+        browser.run("window.__replay.seek(arguments[0]);", t)
+        got = browser.run("return window.__replay.bodyPositions(0);")
+        assert np.linalg.norm(np.array(got["base"]) - track.body_pos[i]) < 1e-3
+        want = body_poses(model, MORF, track.body_pos[i], track.rpy[i], track.joint_pos[i])
+        worst = max(worst, *(float(np.linalg.norm(np.array(got[n]) - p))
+                             for n, p in want.items()))
+    assert worst < 1e-3, f"worst body position error {worst * 1e3:.3f} mm"
+    assert np.ptp(track.joint_pos, axis=0).max() > 0.1

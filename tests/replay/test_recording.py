@@ -4,6 +4,7 @@ reader, the page's encoding, and the command's bad input."""
 from __future__ import annotations
 
 import base64
+import csv
 import json
 import re
 import zlib
@@ -115,6 +116,47 @@ def test_a_run_log_reads_as_a_recording(tmp_path):
     (t,) = from_run_log(_log(tmp_path / "b.csv", rows, _header(True)), MORF, (0, 0, 0)).trials
     assert t.body_pose == "recorded" and np.allclose(t.body_pos[:, 0], [0.0, 0.02])
     assert np.allclose(t.rpy[:, 2], 0.2)
+
+
+def test_unknown_pose_columns_read_as_a_fixed_or_filled_body(tmp_path):
+    """NaN in every row (a bus without a pose source): the level body at the start; NaN in
+    some rows: filled from the rows with a pose (linear in time, held at the ends)."""
+    j = MORF.n_joints
+    nan = float("nan")
+
+    def rows(pose):
+        return [[k, k / 60, "ok", 0.3, *pose(k), *([0.1] * j), *([0.1] * j)]
+                for k in range(0, 12, 2)]
+
+    log = _log(tmp_path / "nan.csv", rows(lambda k: [nan] * 6), _header(True))
+    (t,) = from_run_log(log, MORF, (0.0, 0.0, 0.11)).trials
+    assert t.body_pose == "fixed" and np.allclose(t.body_pos, [0, 0, 0.11])
+    assert np.all(t.rpy == 0)
+    known = {2: 0.02, 6: 0.06, 8: 0.08}         # rows 0, 4 and 10 have no pose
+    log = _log(tmp_path / "part.csv", rows(
+        lambda k: [known[k], 0, 0.1, 0, 0, 0.5] if k in known else [nan] * 6), _header(True))
+    (t,) = from_run_log(log, MORF, (0.0, 0.0, 0.11)).trials
+    assert t.body_pose == "recorded" and np.isfinite(t.body_pos).all()
+    assert np.allclose(t.body_pos[:, 0], [0.02, 0.02, 0.04, 0.06, 0.08, 0.08])
+    assert np.allclose(t.rpy[:, 2], 0.5)
+
+
+def test_a_sim_run_log_carries_the_simulated_body_pose(tmp_path):
+    from locoadapt.experiments.run_robot import RunConfig, run_robot
+    from locoadapt.learn.weights import load_shipped
+
+    out = run_robot(RunConfig(backend="sim", seconds=1.6, log=tmp_path / "sim.csv"),
+                    load_shipped())
+    (t,) = from_run_log(tmp_path / "sim.csv", MORF, (0, 0, 0)).trials
+    assert t.body_pose == "recorded" and np.isfinite(t.body_pos).all()
+    # the summary's speed comes from the simulation's own body positions (recorder sample
+    # k: after tick k + 1), from the release (sample 60) to the end
+    with (tmp_path / "sim.csv").open() as f:
+        x = {int(r["tick"]): float(r["body_x"]) for r in csv.DictReader(f)}
+    k0, end = int(MORF.release_time_s * MORF.control_rate_hz) + 1, max(x)
+    speed = (x[end] - x[k0]) / ((end - k0) / MORF.control_rate_hz)
+    assert speed == pytest.approx(out["speed_mps"], rel=1e-9) and speed > 0.01
+    assert t.body_pos[0, 2] > 0.1 and np.ptp(t.rpy, axis=0).max() > 1e-3   # it rocks
 
 
 @pytest.mark.parametrize("content, expected", [

@@ -15,7 +15,11 @@ off where the legs are, for the legs-in-the-air bench test). On every back end n
 command moves faster than :data:`~locoadapt.hardware.safety.MAX_JOINT_SPEED_RADPS`. Per
 tick (ramp, walk and sit) the log holds the phase, the commanded, measured and torque (from
 the motor current on the bus) of every joint, the CPG frequency, the DIL's filtered error,
-the plant's safe state and retries, and the loop timing. The episode stops early, with
+the plant's safe state and retries, the loop timing, and the body's pose (``body_x body_y
+body_z`` m, ``roll pitch yaw`` rad: :data:`POSE_COLUMNS`): on ``sim`` the simulated body;
+on a hardware plant the latest pose of ``body_pose_file`` (a
+:mod:`~locoadapt.hardware.pose_file`, which the bus emulator's ``mujoco`` mode writes),
+else NaN, since a servo bus does not measure it. The episode stops early, with
 the plant's one-line message, when the plant leaves normal operation; a hardware fault
 ends the run with :class:`~locoadapt.hardware.safety.HardwareFault` after the log is
 written. The summary reports the timing health: ticks late by more than half a tick,
@@ -59,6 +63,10 @@ MIN_SIM_SECONDS = 1.5
 least half a second after that."""
 LATE_FRACTION_WARNING = 0.01
 """Warn when more than this fraction of ticks is late by more than half a tick."""
+POSE_COLUMNS = ("body_x", "body_y", "body_z", "roll", "pitch", "yaw")
+"""The run log's body pose columns (m, m, m, rad, rad, rad; NaN where unknown), as
+:data:`locoadapt.replay.recording.BODY_POSE_COLUMNS` reads them."""
+UNKNOWN_POSE = (float("nan"),) * len(POSE_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,8 @@ class RunConfig:
         fix: write the right values where a preflight check fails (``dynamixel``).
         watchdog_s: the servos' Bus Watchdog (s of robot time; ``dynamixel``).
         log: per-tick CSV log (None: no log).
+        body_pose_file: a pose file whose latest body pose every log row gets (hardware
+            plants; None: the pose columns are NaN).
     """
 
     backend: str = "sim"
@@ -98,6 +108,7 @@ class RunConfig:
     fix: bool = False
     watchdog_s: float = WATCHDOG_S
     log: Path | None = None
+    body_pose_file: Path | None = None
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -112,6 +123,9 @@ class RunConfig:
             raise UserError(f"--seconds {self.seconds:g}: the sim backend needs at least "
                             f"{MIN_SIM_SECONDS:g} s (the robot is held until 1 s, and the "
                             f"speed is measured after that)")
+        if self.backend == "sim" and self.body_pose_file is not None:
+            raise UserError("--body-pose-file: only with a hardware backend (the sim "
+                            "backend logs its simulated body)")
         if self.backend != "sim" and not self.seconds >= 1.0 / 60.0:
             raise UserError(f"--seconds {self.seconds:g}: expected at least one tick "
                             f"(1/60 s)")
@@ -191,14 +205,23 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
     ctrl = make_controller(robot, 1, weights.base, weights.module_stack(modules, modules),
                            cfg.controller.config(robot))
     rows: list[list[Any]] = []
+    pose_file = None
+    if cfg.body_pose_file is not None:
+        from locoadapt.hardware.pose_file import PoseFileReader
+
+        pose_file = PoseFileReader(cfg.body_pose_file)
 
     def row(phase: str, tick: int, time_s: float, lateness: float, status, cycle_s: float,
-            obs) -> None:
+            obs, pose) -> None:
         rows.append([tick, f"{time_s:.4f}", phase, f"{lateness * 1e3:.3f}", cycle_s * 1e3,
                      "ok" if status is None else status.safe_state,
                      0 if status is None else status.retries, float(ctrl.frequency_hz[0]),
-                     float(ctrl.filtered_error[0]), *obs.applied_command[0],
+                     float(ctrl.filtered_error[0]), *pose, *obs.applied_command[0],
                      *obs.joint_pos[0], *obs.joint_torque[0]])
+
+    def hardware_pose() -> tuple[float, ...]:
+        got = None if pose_file is None else pose_file.read()
+        return UNKNOWN_POSE if got is None else (*got[1], *got[2])
 
     if cfg.backend == "sim":
         plant = _RateLimitedSim(BatchSimulation(task.build_model(), 1, robot,
@@ -214,7 +237,8 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
 
         def tick(sim, obs) -> bool:
             lateness = pacer.wait() if pacer is not None and sim.tick else 0.0
-            row("walk", sim.tick, sim.time_s, lateness, None, 0.0, obs)
+            row("walk", sim.tick, sim.time_s, lateness, None, 0.0, obs,
+                (*obs.body_pos[0], obs.roll[0], obs.pitch[0], obs.yaw[0]))
             return False
 
         callbacks = (tick,)
@@ -224,7 +248,7 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
         def on_tick(hp, phase, commands, obs) -> None:
             count["n"] += 1
             row(phase, count["n"], count["n"] / robot.control_rate_hz, hp.lateness_s,
-                hp.status, hp.timing.cycle_s, obs)
+                hp.status, hp.timing.cycle_s, obs, hardware_pose())
 
         plant = _plant(cfg, robot, on_tick)
         pacer = plant.pacer
@@ -251,6 +275,8 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
     finally:
         if cfg.backend != "sim":
             plant.close()
+        if pose_file is not None:
+            pose_file.close()
     if cfg.log is not None:
         _write_log(cfg.log, rows, robot)
     if fault is not None:
@@ -301,7 +327,8 @@ def timing_health(pacer) -> dict[str, Any]:
 def _write_log(path: Path, rows: list[list[Any]], robot) -> None:
     names = robot.joint_names
     header = ["tick", "time_s", "phase", "lateness_ms", "bus_cycle_ms", "safe_state",
-              "retries", "frequency_hz", "filtered_error", *(f"cmd_{n}" for n in names),
+              "retries", "frequency_hz", "filtered_error", *POSE_COLUMNS,
+              *(f"cmd_{n}" for n in names),
               *(f"pos_{n}" for n in names), *(f"torque_{n}" for n in names)]
     with atomic_writer(path, newline="") as f:
         w = csv.writer(f)

@@ -83,6 +83,8 @@ class RobotState:
     """(18,) net servo output torque (N m)."""
     body_pos: np.ndarray
     """(3,) base position in the world (m)."""
+    body_rpy: np.ndarray
+    """(3,) base roll, pitch, yaw (rad, ZYX Tait-Bryan)."""
 
 
 class MujocoRobot:
@@ -105,6 +107,7 @@ class MujocoRobot:
             joint_vel=np.array(obs.joint_vel[0], dtype=float),
             joint_torque=np.array(obs.joint_torque[0], dtype=float),
             body_pos=np.array(obs.body_pos[0], dtype=float),
+            body_rpy=np.array([obs.roll[0], obs.pitch[0], obs.yaw[0]], dtype=float),
         )
 
     @property

@@ -20,7 +20,9 @@ Physics, behind one small interface (:class:`Physics`):
   240 Hz by a background thread (hardware-in-the-loop): goal positions become the
   simulated servos' targets, present position / velocity / current come from the
   simulation, and the body position is logged (:meth:`BusEmulator.body_log`) so that a
-  test can measure walking speed. The simulation starts when torque is first enabled
+  test can measure walking speed; with ``pose_file`` it also publishes the body's pose
+  (position and roll, pitch, yaw) at every step to a :mod:`~locoadapt.hardware.pose_file`,
+  which ``locoadapt run --body-pose-file`` logs. The simulation starts when torque is first enabled
   (until then the robot hangs in the scene's hold weld, which the simulation releases
   1 s later). A servo with torque off is limp: its simulated target follows the joint,
   so it gives no holding torque and the body falls (the model's back-EMF damping stays,
@@ -171,6 +173,8 @@ class EmulatorConfig:
         return_delay_time: Return Delay Time(9) of every servo at start (2 us units; the
             factory value is 250).
         body_log_length: body positions kept (``mujoco`` mode).
+        pose_file: publish the simulated body pose to this pose file
+            (:mod:`~locoadapt.hardware.pose_file`; ``mujoco`` mode only).
         faults: faults injected from the start.
     """
 
@@ -186,6 +190,7 @@ class EmulatorConfig:
     servo_model: ServoModelConfig = field(default_factory=ServoModelConfig)
     mujoco_rate_hz: float = 240.0
     body_log_length: int = 200_000
+    pose_file: str | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
     return_delay_time: int = 0
 
@@ -205,6 +210,8 @@ class EmulatorConfig:
         if self.mode == "mujoco" and len(ids) != _robot.N_JOINTS and self.calibration is None:
             raise ValueError(f"mujoco mode drives the {_robot.N_JOINTS} joints of MORF: "
                              f"needs {_robot.N_JOINTS} IDs, got {len(ids)}")
+        if self.pose_file is not None and self.mode != "mujoco":
+            raise ValueError("a pose file needs mujoco mode (servo mode simulates no body)")
         f = self.faults
         named = ([("fault_ids", i) for i in (f.fault_ids or ())]
                  + [("silent", i) for i, _ in f.silent]
@@ -291,7 +298,8 @@ class MujocoPhysics(Physics):
     """If the thread falls this far behind real time it stops catching up."""
 
     def __init__(self, calibration: Calibration, servo_ids: Sequence[int],
-                 rate_hz: float = 240.0, body_log_length: int = 200_000) -> None:
+                 rate_hz: float = 240.0, body_log_length: int = 200_000,
+                 pose_file: str | None = None) -> None:
         self.n = len(servo_ids)
         pos = {i: k for k, i in enumerate(servo_ids)}
         missing = [i for i in calibration.ids if i not in pos]
@@ -310,6 +318,11 @@ class MujocoPhysics(Physics):
         self._vel = np.zeros(self.n)
         self._tau = np.zeros(self.n)
         self._log: collections.deque = collections.deque(maxlen=body_log_length)
+        self._pose = None
+        if pose_file is not None:
+            from locoadapt.hardware.pose_file import PoseFileWriter
+
+            self._pose = PoseFileWriter(pose_file)
         self._publish(self.robot.state)
         self._goal[:] = self._pos
         self._started = threading.Event()
@@ -325,6 +338,8 @@ class MujocoPhysics(Physics):
         self._vel[self._joint_servo] = self._dir * s.joint_vel
         self._tau[self._joint_servo] = self._dir * s.joint_torque
         self._log.append((s.time_s, *s.body_pos))
+        if self._pose is not None:
+            self._pose.write(s.time_s, s.body_pos, s.body_rpy)
 
     def start(self, clock) -> None:
         self._clock = clock
@@ -336,6 +351,9 @@ class MujocoPhysics(Physics):
         self._started.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        if self._pose is not None and (self._thread is None or not self._thread.is_alive()):
+            self._pose.close()
+            self._pose = None
 
     def _run(self) -> None:
         self._started.wait()
@@ -529,7 +547,7 @@ class BusEmulator:
         cfg = self.config
         if cfg.mode == "mujoco":
             return MujocoPhysics(self.calibration, cfg.ids, cfg.mujoco_rate_hz,
-                                 cfg.body_log_length)
+                                 cfg.body_log_length, cfg.pose_file)
         joint_inertia = default_inertia_kgm2(cfg.servo_model.figures)
         init_joint = (_robot.STANDING_POSE_RAD if cfg.initial_joint_pos is None
                       else np.asarray(cfg.initial_joint_pos, dtype=float))

@@ -285,8 +285,20 @@ def load_recording(path: Path) -> Recording:
 
 
 BODY_POSE_COLUMNS = (("body_x", "body_y", "body_z"), ("roll", "pitch", "yaw"))
-"""Optional run-log columns with the body's pose (m; rad, ZYX); without them the body stays
-at its standing pose at the origin and the legs move (``body_pose`` "fixed")."""
+"""Run-log columns with the body's pose (m; rad, ZYX). Without them, or with NaN in every
+row (a servo bus alone does not measure the pose), the body stays level at the scene's
+start position and the legs move (``body_pose`` "fixed"); NaN in some rows only (a pose
+source that started late or dropped out) is filled from the nearest rows with a pose
+(linear in time between two, held before the first and after the last)."""
+
+
+def _fill_pose(time_s: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """``pose`` (F, C) with its non-finite rows interpolated in time from the finite ones."""
+    ok = np.isfinite(pose).all(axis=1)
+    if ok.all():
+        return pose
+    return np.stack([np.interp(time_s, time_s[ok], pose[ok, c])
+                     for c in range(pose.shape[1])], axis=1)
 
 
 def from_run_log(path: Path, robot: Any, base_pos_m: Sequence[float]) -> Recording:
@@ -323,8 +335,11 @@ def from_run_log(path: Path, robot: Any, base_pos_m: Sequence[float]) -> Recordi
     jp = np.stack([col(f"pos_{n}", rows) for n in names], axis=1)
     have_pose = all(c in rows[0] for group in BODY_POSE_COLUMNS for c in group)
     if have_pose:
-        body = np.stack([col(c, rows) for c in BODY_POSE_COLUMNS[0]], axis=1)
-        rpy = np.stack([col(c, rows) for c in BODY_POSE_COLUMNS[1]], axis=1)
+        pose = np.stack([col(c, rows) for group in BODY_POSE_COLUMNS for c in group], axis=1)
+        have_pose = bool(np.isfinite(pose).all(axis=1).any())
+    if have_pose:
+        pose = _fill_pose(time_s, pose)
+        body, rpy = pose[:, :3], pose[:, 3:]
     else:
         body = np.tile(np.asarray(base_pos_m, float), (len(rows), 1))
         rpy = np.zeros((len(rows), 3))
