@@ -22,8 +22,13 @@ $(STAMP): pyproject.toml $(LOCK)
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/locoadapt demo
 
+# One pytest worker per core (pytest-xdist); a file's tests stay on one worker
+# (tests/conftest.py). TEST_WORKERS=0 runs the suite in this process.
+TEST_WORKERS ?= auto
+PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist loadgroup
+
 test: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest $(PYTEST_ARGS)
 
 # The same suite against the newest release of every dependency (finds a breaking upstream
 # release before it reaches the lock). Upgrades .venv-latest eagerly on every call.
@@ -32,7 +37,7 @@ test-latest:
 	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
 	$(LATEST)/bin/python -m pip install --quiet --upgrade --upgrade-strategy eager \
 	    -e '.[test,video,hardware,gym]'
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(LATEST)/bin/python -m pytest -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(LATEST)/bin/python -m pytest $(PYTEST_ARGS)
 
 # Re-resolve the lock to the newest releases; then run `make test` and commit the lock.
 lock: $(STAMP)

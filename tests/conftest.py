@@ -7,6 +7,8 @@ import re
 from importlib import metadata
 from pathlib import Path
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 LOCK = Path(__file__).resolve().parents[1] / "requirements" / "lock.txt"
@@ -48,3 +50,64 @@ def pytest_sessionstart(session) -> None:
     if reporter is not None:
         for line in version_lines():
             reporter.write_line(line)
+
+
+# Under pytest-xdist (`make test` runs `pytest -n auto --dist loadgroup`), a group runs on
+# one worker. Each file is a group of its own, so its module fixtures are built once; these
+# folders are one group each: the Ray tests (one Ray runtime at a time on the machine) and
+# the replay tests (one course run, one Chromium, shared through their conftest).
+SHARED_GROUPS = ("parallel", "replay")
+
+FIRST = ("test_bad_invocations.py", "test_reproduce_quick.py", "hardware/test_hw_safety.py",
+         "hardware/test_hw_docs_commands.py", "hardware/test_hw_run.py", "parallel",
+         "learn/test_learning.py")
+"""Groups that take longest (measured with `pytest --durations=0`), scheduled first so a
+long one does not start last and run alone at the end."""
+
+
+def _group(item) -> str:
+    rel = item.path.relative_to(Path(__file__).parent).as_posix()
+    top = rel.split("/", 1)[0]
+    return top if top in SHARED_GROUPS else rel
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(_group(item)))
+
+    def rank(item) -> int:
+        g = _group(item)
+        return FIRST.index(g) if g in FIRST else len(FIRST)
+
+    items.sort(key=rank)     # stable: the order within a group is kept
+
+
+REALTIME_RR_PRIORITY = 10
+"""``SCHED_RR`` priority of the tests that talk to an emulated bus in real time
+(tests/hardware, and the replay of a bus run): the emulator's threads, the plant's loop
+and every process they start (``run``, its guardian, ``emulate``) inherit it. The
+emulator's servos follow the wall clock and the SDK's packet timeout is tens of ms, as on
+the robot, where docs/real_robot.md (Loop timing) advises the same real-time class. At the
+normal priority, a machine busy with other work (the other test workers, two CPU burners)
+delays the emulator's replies past that timeout: measured on this 2-core machine with two
+burners, a 60 Hz bus loop of 300 ticks had bus cycles of p99 15-36 ms at nice -10 to -20
+(3 failed ticks at -20, a fault at 0) and 4-6 ms in SCHED_RR/FIFO (none failed). The
+kernel's real-time throttling (95 % of each second) keeps a runaway test from freezing
+the machine."""
+
+
+@pytest.fixture(scope="module")
+def realtime():
+    """Put this thread in the ``SCHED_RR`` class (:data:`REALTIME_RR_PRIORITY`) for a module;
+    threads and processes started meanwhile inherit it. Where that is not permitted (not
+    root, no CAP_SYS_NICE) the tests run at the normal priority and a busy machine may
+    fail them; yields whether it worked."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(REALTIME_RR_PRIORITY))
+        raised = True
+    except (AttributeError, OSError):
+        raised = False
+    yield raised
+    if raised:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

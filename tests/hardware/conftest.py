@@ -8,6 +8,12 @@ import pytest
 from locoadapt.hardware.emulator import BusEmulator, EmulatorConfig
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _realtime(realtime):
+    """Every hardware test runs at the raised priority (tests/conftest.py ``realtime``)."""
+    return realtime
+
+
 @pytest.fixture
 def make_emulator():
     """Factory: ``make_emulator(**EmulatorConfig fields)`` -> a started emulator, stopped

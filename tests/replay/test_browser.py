@@ -152,7 +152,7 @@ def test_screenshot_is_not_blank(page, tmp_path):
         shutil.copy(shot, DOCS_SCREENSHOT)
 
 
-def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path):
+def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, realtime):
     """A ``run --backend dynamixel`` log through the emulator's mujoco mode carries the
     simulated body's pose (from the emulator's pose file) and replays with a moving body,
     the page's base within 1 mm of the log."""
