@@ -7,7 +7,10 @@ Usage: ``python tests/cli_forker.py CASES.json RESULTS.json``. ``CASES.json`` is
 ``{"id", "argv", "cwd"}``; each child runs in ``cwd`` with stdin from /dev/null, and
 stdout and stderr to files beside ``RESULTS.json``. A child still running after
 ``TIMEOUT_S`` is killed and recorded with status ``"timeout"`` (a hang). At most
-``PARALLEL`` children run at once.
+``PARALLEL`` children run at once. Each result holds the child's exit ``code``, its wall
+``seconds``, its ``stdout`` and ``stderr``, and ``cpu_s``: the CPU seconds (user + system)
+the child itself used after the fork, from its rusage (``os.wait4``); unlike wall time it
+is not stretched by other work on the machine, and it excludes the imports paid once here.
 """
 
 from __future__ import annotations
@@ -74,7 +77,7 @@ def main() -> int:
             if pid == 0:
                 _child(case, logs)
             running[pid] = (case, time.monotonic())
-        pid, status = os.waitpid(-1, os.WNOHANG)
+        pid, status, usage = os.wait4(-1, os.WNOHANG)
         if pid == 0:
             now = time.monotonic()
             for p, (_case, t0) in list(running.items()):
@@ -88,7 +91,7 @@ def main() -> int:
         if code == -signal.SIGKILL and elapsed > TIMEOUT_S:
             code = "timeout"
         results[case["id"]] = {
-            "code": code, "seconds": elapsed,
+            "code": code, "seconds": elapsed, "cpu_s": usage.ru_utime + usage.ru_stime,
             "stdout": (logs / f"{case['id']}.out").read_text(errors="replace"),
             "stderr": (logs / f"{case['id']}.err").read_text(errors="replace")}
     results_path.write_text(json.dumps(results))

@@ -1,13 +1,18 @@
-"""Bad and hostile invocations of the real command line, each in its own subprocess
-(``python -m locoadapt.cli ...``): exit status 2 (130 for Ctrl-C), exactly one line on
-stderr, no traceback, and nothing left behind (no new file, no half-written one).
+"""Bad and hostile invocations of the real command line, each in its own process: exit
+status 2 (130 for Ctrl-C), exactly one line on stderr, no traceback, and nothing left
+behind (no new file, no half-written one).
 
 The classes follow issue 10: 1 output paths, 2 course layouts, 4 Ctrl-C, 5 the output
 lock, 6 huge counts, 7 checkpoints, 8 weights files, 9 conflicting options and silently
 wrong results, plus 0 plain option parsing. (Class 3, diverging simulations, exits 0 and
 is tested in ``tests/experiments/test_divergence.py``; class 10, the Gymnasium env, in
-``tests/envs``.) All the cheap cases run at once on a thread pool in one session fixture
-(each fails before simulating anything); the Ctrl-C and lock cases start real runs.
+``tests/envs``; classes 4 and 5 in ``tests/test_interrupts.py``.) All the cases run in one
+session fixture (each fails before simulating anything). Most run the real ``main`` in a
+process forked from one that imported the CLI once (``tests/cli_forker.py``: ~0.1 s a
+case instead of an interpreter start importing MuJoCo and numpy, ~1-2 s); a few are real
+``python -m locoadapt.cli`` starts: the ``no_gl`` ones (they need another ``MUJOCO_GL``
+at import) and one case of each of classes 0, 1 and 8, so that the module entry point
+itself (its exit status, its one stderr line) stays covered.
 """
 
 from __future__ import annotations
@@ -41,6 +46,16 @@ class Case:
     argv: tuple[str, ...]
     needle: str        # must appear in the one stderr line
     no_gl: bool = False  # run without an OpenGL context (GLX without a display)
+
+    @property
+    def interpreter(self) -> bool:
+        """Run as a real ``python -m locoadapt.cli`` start (not forked)."""
+        return self.no_gl or self.id in ENTRY_CASES
+
+
+ENTRY_CASES = frozenset({"unknown-command", "course-out-is-file", "weights-nan"})
+"""Besides the ``no_gl`` cases, these run as real interpreter starts: argparse's exit (0),
+an output-path check (1) and a weights-file check (8) through ``python -m``."""
 
 
 def C(cls: int, id_: str, argv: str | list[str], needle: str, no_gl: bool = False) -> Case:
@@ -380,45 +395,85 @@ def _tree(path: Path) -> set[str]:
     return {str(p.relative_to(path)) for p in path.rglob("*")}
 
 
+@dataclass(frozen=True)
+class Result:
+    code: int | str    # exit status ("timeout": killed as a hang)
+    stdout: str
+    stderr: str
+    left: set[str]     # what the case left in its (empty) working folder
+    cpu_s: float       # CPU seconds of the case's own process (user + system, rusage)
+
+
+def _forked(cases: list[Case], inputs: Path, work: Path, runs: Path) -> dict[str, Result]:
+    """``cases`` run by ``tests/cli_forker.py`` (one imported CLI, one fork per case)."""
+    specs = [{"id": c.id, "argv": [a.replace("{inputs}", str(inputs)) for a in c.argv],
+              "cwd": str(work / c.id)} for c in cases]
+    (runs / "cases.json").write_text(json.dumps(specs))
+    proc = subprocess.run([sys.executable, str(ROOT / "tests" / "cli_forker.py"),
+                           str(runs / "cases.json"), str(runs / "results.json")],
+                          env=ENV, capture_output=True, text=True, timeout=FAILSAFE_S)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads((runs / "results.json").read_text())
+    return {c.id: Result(res[c.id]["code"], res[c.id]["stdout"], res[c.id]["stderr"],
+                         _tree(work / c.id), res[c.id]["cpu_s"]) for c in cases}
+
+
+def _started(case: Case, inputs: Path, work: Path) -> Result:
+    """``case`` run as ``python -m locoadapt.cli`` (a whole interpreter start)."""
+    argv = [a.replace("{inputs}", str(inputs)) for a in case.argv]
+    proc, cpu_s = _run(argv, work / case.id, no_gl=case.no_gl)
+    return Result(proc.returncode, proc.stdout, proc.stderr, _tree(work / case.id), cpu_s)
+
+
 @pytest.fixture(scope="session")
 def results(inputs, tmp_path_factory):
-    """Every case run once, 4 at a time, each in its own empty working folder."""
+    """Every case run once, each in its own empty working folder: the interpreter starts
+    one at a time beside the forker (which runs 2 forked cases at once)."""
     before = _tree(inputs)
     work = tmp_path_factory.mktemp("work")
-
-    def one(case: Case):
-        cwd = work / case.id
-        cwd.mkdir()
-        argv = [a.replace("{inputs}", str(inputs)) for a in case.argv]
-        proc, cpu_s = _run(argv, cwd, no_gl=case.no_gl)
-        return case.id, (proc, _tree(cwd), cpu_s)
-
-    # one case per core: each is a whole CLI process importing MuJoCo and numpy
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        out = dict(pool.map(one, CASES))
-    slow = sorted(((v[2], k) for k, v in out.items()), reverse=True)[:8]
-    print("slowest:", ", ".join(f"{k} {t:.1f}s" for t, k in slow))
-    out["__inputs_changed__"] = _tree(inputs) ^ before
-    return out
+    runs = tmp_path_factory.mktemp("runs")
+    for case in CASES:
+        (work / case.id).mkdir()
+    forked = [c for c in CASES if not c.interpreter]
+    started = [c for c in CASES if c.interpreter]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        real = pool.map(lambda c: (c.id, _started(c, inputs, work)), started)
+        out = _forked(forked, inputs, work, runs)
+        out.update(real)
+    slow = sorted(((r.cpu_s, k) for k, r in out.items()), reverse=True)[:8]
+    print(f"CPU s: {len(forked)} forked {sum(out[c.id].cpu_s for c in forked):.1f}, "
+          f"{len(started)} started {sum(out[c.id].cpu_s for c in started):.1f}; slowest:",
+          ", ".join(f"{k} {t:.2f}" for t, k in slow))
+    return out, _tree(inputs) ^ before
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c.cls}-{c.id}" for c in CASES])
 def test_bad_invocation(case, results):
-    proc, left, seconds = results[case.id]
-    err = proc.stderr.strip()
-    assert proc.returncode == 2, (proc.returncode, err, proc.stdout[-500:])
-    assert "Traceback" not in proc.stderr + proc.stdout
+    r = results[0][case.id]
+    err = r.stderr.strip()
+    assert r.code == 2, (r.code, err, r.stdout[-500:])
+    assert "Traceback" not in r.stderr + r.stdout
     assert len(err.splitlines()) == 1, err
     assert case.needle in err, err
-    assert not left, f"left behind: {sorted(left)}"
-    assert seconds < 30     # CPU seconds: refused before any simulation (1-3 s idle)
+    assert not r.left, f"left behind: {sorted(r.left)}"
+    # CPU seconds: refused before any simulation (idle: forked ~0.1 s, a start 1-3 s)
+    assert r.cpu_s < 30
 
 
 def test_inputs_untouched(results):
     """No case wrote into (or next to) the files it was given."""
-    assert not results["__inputs_changed__"]
+    assert not results[1]
 
 
 def test_suite_is_large_enough():
     assert len(CASES) >= 100
     assert {c.cls for c in CASES} >= {0, 1, 2, 6, 7, 8, 9}
+    assert len({c.id for c in CASES}) == len(CASES)
+
+
+def test_entry_cases_exist():
+    """Every name in ENTRY_CASES is a case (a renamed case must not drop the coverage of
+    ``python -m locoadapt.cli``), and each of the no-GL cases runs as a real start."""
+    ids = {c.id for c in CASES}
+    assert ENTRY_CASES <= ids, ENTRY_CASES - ids
+    assert any(c.no_gl for c in CASES) and all(c.interpreter for c in CASES if c.no_gl)
