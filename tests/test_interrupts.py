@@ -58,7 +58,8 @@ CASES = [
     Interrupt("demo", ("demo", "--out", "{w}/demo"), "{w}/demo", ("{w}/demo",)),
     Interrupt("evaluate", ("evaluate", "walk", "--rollouts", "400", "--threads", "1",
                            "--out", "{w}/eval"), "{w}/eval", ("{w}/eval",)),
-    Interrupt("learn", ("learn", "walk", "--iterations", "1000", "--rollouts", "4", "--runs",
+    # one rollout an iteration: the signal comes after the first checkpoint, whatever its size
+    Interrupt("learn", ("learn", "walk", "--iterations", "1000", "--rollouts", "1", "--runs",
                         "1", "--threads", "1", "--out", "{w}/learn"), "{w}/learn", (),
               "--resume", after_s=0.0),
     Interrupt("reproduce", ("reproduce", "--quick", "--threads", "1", "--out", "{w}/rep"),
@@ -207,11 +208,27 @@ def test_lock_is_exclusive_within_a_process(tmp_path):
         OutputLock(tmp_path / "x").acquire()
 
 
+SHORT_WALK_S = 2.5
+"""Episode length (s) of the walk task in the in-process learn test (the task's own: 6 s)."""
+
+
 def test_learn_interrupted_in_plots_and_evaluation(tmp_path, monkeypatch, capsys):
     """Ctrl-C after training: while the figures are drawn, then during the evaluation.
-    Both exit 130 with the resume line; weights.json is complete, no half-made figure."""
+    Both exit 130 with the resume line; weights.json is complete, no half-made figure.
+
+    The walk task runs 2.5 s episodes here instead of 6 s (the registry's factory swapped
+    for the test): the phases interrupted come after the learning episodes and do not
+    depend on their length; 2.5 s keeps 1.2 s of metrics window after the robot's 1.3 s
+    settling, so the rewards, the progress rows and the figures are real ones."""
+    import dataclasses
+
     import locoadapt.experiments.evaluate as evaluate_mod
     import locoadapt.experiments.plots as plots
+    from locoadapt.tasks import TASKS
+
+    walk = TASKS["walk"]
+    monkeypatch.setitem(TASKS, "walk",
+                        lambda robot: dataclasses.replace(walk(robot), duration_s=SHORT_WALK_S))
 
     def stop(*args, **kwargs):
         raise KeyboardInterrupt

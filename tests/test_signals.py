@@ -53,7 +53,7 @@ RUNS = {
                   "nothing was written"),
     "evaluate": Run("evaluate", ("evaluate", "walk", "--rollouts", "400", "--threads", "1",
                                  "--out", "{w}/out"), "lock", ("{w}/out",), "none was left"),
-    "learn": Run("learn", ("learn", "walk", "--iterations", "1000", "--rollouts", "2",
+    "learn": Run("learn", ("learn", "walk", "--iterations", "1000", "--rollouts", "1",
                            "--runs", "1", "--threads", "1", "--out", "{w}/out"),
                  "checkpoint", (), "--resume"),
     "run": Run("run", ("run", "--backend", "sim", "--seconds", "900", "--log",
