@@ -176,12 +176,13 @@ def inputs(tmp_path_factory) -> Path:
 
 
 def _checkpoints(d: Path) -> None:
-    """A real 1-iteration learning run (learn walk --iterations 2 --rollouts 2 --runs 1),
-    then copies of it with a broken checkpoint."""
+    """A real 1-iteration learning run (learn walk --iterations 2 --rollouts 1 --runs 1:
+    one episode, the least that writes a real checkpoint), then copies of it with a broken
+    checkpoint."""
     from locoadapt.experiments.learn import LearnConfig, Learner
 
     good = d / "run-good"
-    learner = Learner(LearnConfig(task="walk", iterations=2, rollouts=2, runs=1), good,
+    learner = Learner(LearnConfig(task="walk", iterations=2, rollouts=1, runs=1), good,
                       threads=1)
     learner.step()
     state = json.loads((good / "checkpoint.json").read_text())
@@ -217,7 +218,7 @@ def _checkpoints(d: Path) -> None:
 
 # --- the cases --------------------------------------------------------------------------
 
-LEARN = "learn walk --iterations 2 --rollouts 2 --runs 1 --threads 1 --no-eval"
+LEARN = "learn walk --iterations 2 --rollouts 1 --runs 1 --threads 1 --no-eval"
 
 
 def _cases() -> list[Case]:
