@@ -25,6 +25,16 @@ from pathlib import Path
 TIMEOUT_S = 60.0
 """A case is a hang if it runs this long (the cases fail in well under a second idle)."""
 PARALLEL = 2
+PRELOAD = ("locoadapt.experiments.sweep", "locoadapt.tasks.course",
+           "locoadapt.experiments.course", "locoadapt.experiments.evaluate",
+           "locoadapt.experiments.learn", "locoadapt.experiments.reproduce",
+           "locoadapt.experiments.physics_study", "locoadapt.learn.rollout",
+           "locoadapt.learn.checkpoint", "locoadapt.replay", "locoadapt.paths",
+           "locoadapt.episode", "locoadapt.sim.simulation", "locoadapt.parallel",
+           "rich.progress", "scipy.signal", "difflib")
+"""Imported here once, before any fork: the modules the commands import lazily (measured:
+without them, each child imports rich, scipy.signal, the experiment modules again). Not
+the renderer (no OpenGL set up before a fork)."""
 
 
 def _child(case: dict, logs: Path) -> None:
@@ -60,11 +70,13 @@ def main() -> int:
     results_path = Path(sys.argv[2])
     logs = results_path.parent / "logs"
     logs.mkdir(exist_ok=True)
+    import importlib
+
     import locoadapt.cli as cli
 
     cli.build_parser()                 # every import the commands need before a check
-    import locoadapt.experiments.sweep  # noqa: F401
-    import locoadapt.tasks.course  # noqa: F401
+    for name in PRELOAD:
+        importlib.import_module(name)
 
     results: dict[str, dict] = {}
     todo = list(reversed(cases))
