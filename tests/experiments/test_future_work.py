@@ -37,16 +37,6 @@ def test_learning_statistics():
     assert paired_p(np.arange(5) + 1.0, np.zeros(5)) == pytest.approx(0.0625)
 
 
-def test_rise_study_writes_its_table_and_figure(tmp_path):
-    rows = rise_study(tmp_path / "rise", seconds=12.0, trials=1, threads=1)
-    assert [r["controller"] for r in rows] == list(RISE_CONTROLLERS)
-    assert all(r["peak_hz"] > 0.35 for r in rows)       # every one rose from 0.30 Hz
-    saved = json.loads((tmp_path / "rise" / "rise.json").read_text())["rows"]
-    assert saved[0]["rise_time_s"] is None               # fixed beta: no rise within 12 s
-    assert (tmp_path / "rise" / "rise.png").stat().st_size > 10_000
-    assert len((tmp_path / "rise" / "rise.csv").read_text().splitlines()) == 1 + len(rows)
-
-
 def test_learning_study_writes_its_table_and_figure(tmp_path):
     rows = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
     assert [(r["optimizer"], r["frequency_adaptation"]) for r in rows] == [
@@ -70,9 +60,26 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert not (tmp_path / "r").exists() and not (tmp_path / "l").exists()
 
 
-def test_study_command_runs(tmp_path, capsys):
+def test_rise_study_command_writes_its_table_and_figure(tmp_path, capsys, monkeypatch):
+    """``locoadapt study rise`` at 12 s, 1 trial (one run of the study serves both the
+    command's output and the study's table and figure)."""
+    import locoadapt.experiments.future_work as fw
+
+    returned = []
+
+    def keep(*args, **kw):
+        returned.append(rise_study(*args, **kw))
+        return returned[-1]
+
+    monkeypatch.setattr(fw, "rise_study", keep)
     out = tmp_path / "rise"
     assert main(["study", "rise", "--seconds", "12", "--out", str(out), "--threads", "1"]) == 0
     printed = capsys.readouterr().out
     assert printed.count('"controller"') == len(RISE_CONTROLLERS) and "null" in printed
-    assert (out / "rise.csv").exists() and (out / "rise.png").exists()
+    [rows] = returned
+    assert [r["controller"] for r in rows] == list(RISE_CONTROLLERS)
+    assert all(r["peak_hz"] > 0.35 for r in rows)       # every one rose from 0.30 Hz
+    saved = json.loads((out / "rise.json").read_text())["rows"]
+    assert saved[0]["rise_time_s"] is None               # fixed beta: no rise within 12 s
+    assert (out / "rise.png").stat().st_size > 10_000
+    assert len((out / "rise.csv").read_text().splitlines()) == 1 + len(rows)

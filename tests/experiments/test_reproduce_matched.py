@@ -32,6 +32,13 @@ from locoadapt.tasks.course import default_course, make_course_task
 TINY = default_course(straight_m=2.0, settled_m=1.0, max_time_s=6.0)
 
 
+@pytest.fixture(scope="module")
+def tiny_runs():
+    """The four controllers on TINY, 2 trials, seed 1: run once, shared by the test of the
+    runs themselves and as the base run of the sensitivity test."""
+    return run_controllers(load_shipped(), TINY, 2, 1, DEFAULT_VARIATION, 0, progress=False)
+
+
 def test_matched_controller_holds_each_trials_frequency():
     weights = load_shipped()
     hz = (0.5, 0.9)
@@ -49,8 +56,8 @@ def test_matched_controller_holds_each_trials_frequency():
         ControllerSpec(adaptive=True, trial_frequencies_hz=hz)
 
 
-def test_four_controllers_share_the_robot_and_matched_follows_the_dil():
-    runs = run_controllers(load_shipped(), TINY, 2, 1, DEFAULT_VARIATION, 0, progress=False)
+def test_four_controllers_share_the_robot_and_matched_follows_the_dil(tiny_runs):
+    runs = tiny_runs
     assert list(runs) == ["0.30 Hz", "DIL", "1.60 Hz", MATCHED_LABEL]
     draws = [r.result.variation.summary() for r in runs.values()]
     assert all(d == draws[0] for d in draws)
@@ -70,17 +77,17 @@ def test_variant_model_scales_gain_and_friction():
     np.testing.assert_allclose(m.geom_friction[:, 0], 0.5 * nominal.geom_friction[:, 0])
 
 
-def test_sensitivity_sweep_tiny(tmp_path, monkeypatch):
-    """Two variants on the tiny course: each judged, saved, and reused by a rerun."""
+def test_sensitivity_sweep_tiny(tmp_path, monkeypatch, tiny_runs):
+    """Two variants on the tiny course: each judged, saved, and reused by a rerun (the base
+    run, seed 1, is the module's shared one)."""
     import locoadapt.experiments.reproduce as rep
 
     monkeypatch.setattr(rep, "default_course", lambda: TINY)
     weights = load_shipped()
     variants = (Variant("servo error 0.26 rad", full_pwm_error_rad=0.26),
                 Variant("friction x1.3", friction_scale=1.3))
-    cfg = ReproduceConfig(out=tmp_path, trials=2, seed=0, sensitivity=True, variants=variants)
-    base = judge(rep.collect(run_controllers(weights, TINY, 2, 0, DEFAULT_VARIATION, 0,
-                                             progress=False)))
+    cfg = ReproduceConfig(out=tmp_path, trials=2, seed=1, sensitivity=True, variants=variants)
+    base = judge(rep.collect(tiny_runs))
     sens = sensitivity(cfg, weights, TINY, tmp_path)
     assert [v for v, _ in sens] == list(variants)
     files = sorted(p.name for p in (tmp_path / "sensitivity").iterdir())

@@ -1,5 +1,9 @@
 """``locoadapt reproduce --quick``: the whole pipeline end to end, small (as CI runs it),
-then judged again from its data.json, and its claim table rendered into a README."""
+then judged again from its data.json, and its claim table rendered into a README.
+
+Size: --quick's 4 controllers x 2 trials on the quick course (3 m straight, 165 s limit;
+:func:`~locoadapt.experiments.reproduce.quick_course`). Enough: every claim, figure and
+table is still produced from real trials, and the DIL still walks all of its phases."""
 
 import json
 

@@ -171,7 +171,8 @@ def test_sweep_outputs_failed_configurations_and_resume(tmp_path, layout_file, c
     log.write_bytes(lines[0] + lines[1] + lines[2][: len(lines[2]) // 2])
     (out / "results.csv").unlink()
     (out / "timing.csv").write_text("point,worker,attempts,wall_s\n")
-    assert _run_cli(tmp_path, layout_file, out, "--resume") == 0
+    # (--no-plots: the figures were checked above and are the slow part, ~2/3 of a run)
+    assert _run_cli(tmp_path, layout_file, out, "--resume", "--no-plots") == 0
     assert (out / "results.csv").read_bytes() == table          # same rows, none twice
     assert len(log.read_bytes().splitlines()) == 4
     assert len(read_table(out / "timing.csv")) == 2               # only the missing two ran

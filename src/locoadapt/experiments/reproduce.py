@@ -678,10 +678,23 @@ def rejudge(cfg: ReproduceConfig) -> Path:
                             float("nan"), fig2, sens or None)
 
 
+QUICK_STRAIGHT_M = 3.0
+"""``--quick``'s straight (its last :data:`QUICK_SETTLED_M` the settled straight), in m."""
+QUICK_SETTLED_M = 1.5
+QUICK_MAX_TIME_S = 165.0
+"""``--quick``'s time limit in s: on the quick course (shipped weights, seed 0, 2 trials)
+the DIL finishes in about 116 s, the frequency-matched controller in about 141 s and
+1.60 Hz in about 58 s; the 0.30 Hz controller (about 0.07 m/s) runs to the limit without
+finishing, so the limit is most of the quick run's simulation time (the earlier 8 m
+straight and 300 s simulated about a third more)."""
+
+
 def quick_course() -> CourseLayout:
-    """``--quick``: a smoke test of the whole pipeline on a short course (8 m straight,
-    300 s)."""
-    return default_course(straight_m=8.0, settled_m=4.0, max_time_s=300.0)
+    """``--quick``: a smoke test of the whole pipeline on a short course (3 m straight,
+    165 s; the 0.30 Hz controller does not reach the finish in it, nor did it in the
+    earlier 8 m / 300 s version)."""
+    return default_course(straight_m=QUICK_STRAIGHT_M, settled_m=QUICK_SETTLED_M,
+                          max_time_s=QUICK_MAX_TIME_S)
 
 
 def _variant_key(cfg: ReproduceConfig, layout: CourseLayout, v: Variant) -> dict[str, Any]:
