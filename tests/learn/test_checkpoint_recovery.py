@@ -41,19 +41,22 @@ def test_recovering_loader(tmp_path):
     assert ck.load_checkpoint_recovering(tmp_path / "none") == (None, None)
 
 
-def test_resume_from_a_truncated_checkpoint_equals_an_uninterrupted_run(tmp_path, capsys):
-    full = Learner(CFG, tmp_path / "full", threads=1)
-    for _ in range(3):
+def test_resume_from_a_truncated_checkpoint_equals_an_uninterrupted_run(tmp_path, capsys,
+                                                                       short_walk):
+    """2 iterations of the short walk; the checkpoint of iteration 2 is cut, so the run
+    resumes from the kept one of iteration 1 and redoes iteration 2."""
+    cfg = LearnConfig(task=short_walk, iterations=2, rollouts=2, runs=1, seed=4)
+    full = Learner(cfg, tmp_path / "full", threads=1)
+    for _ in range(2):
         full.step()
     w_full = full.finish()
-    part = Learner(CFG, tmp_path / "part", threads=1)
+    part = Learner(cfg, tmp_path / "part", threads=1)
     part.step()
     part.step()
     path = tmp_path / "part" / ck.CHECKPOINT_NAME
     path.write_text(path.read_text()[: 200])                    # damaged: iteration 2 lost
-    resumed = Learner(CFG, tmp_path / "part", threads=1, resume=True)
+    resumed = Learner(cfg, tmp_path / "part", threads=1, resume=True)
     assert resumed.iteration == 1 and "checkpoint.prev.json" in resumed.note
-    resumed.step()
     resumed.step()
     assert np.array_equal(resumed.finish().base, w_full.base)
 
@@ -64,13 +67,13 @@ def test_resume_of_a_missing_run_is_an_error(tmp_path):
     assert not (tmp_path / "nothing").exists()
 
 
-def test_cli_resume_note_is_one_line_on_stderr(tmp_path, capsys):
-    cfg = LearnConfig(task="walk", iterations=2, rollouts=2, runs=1)
+def test_cli_resume_note_is_one_line_on_stderr(tmp_path, capsys, short_walk):
+    cfg = LearnConfig(task=short_walk, iterations=2, rollouts=2, runs=1)
     learner = Learner(cfg, tmp_path / "run", threads=1)
     learner.step()
     learner.step()
     (tmp_path / "run" / ck.CHECKPOINT_NAME).write_text("{}")
-    assert main(["learn", "walk", "--iterations", "2", "--rollouts", "2", "--runs", "1",
+    assert main(["learn", short_walk, "--iterations", "2", "--rollouts", "2", "--runs", "1",
                  "--threads", "1", "--no-eval", "--resume", "--out",
                  str(tmp_path / "run")]) == 0
     err = capsys.readouterr().err.strip().splitlines()

@@ -69,13 +69,18 @@ def test_cmaes_state_refuses_foreign_pickles():
 
 
 @pytest.mark.parametrize("optimizer, cls", [("pibb", PIBB), ("cmaes", CMAES)])
-def test_resume_after_an_interrupt_is_bit_identical(optimizer, cls, tmp_path, monkeypatch):
-    cfg = LearnConfig(task="walk", iterations=3, rollouts=4, runs=2, seed=1, optimizer=optimizer)
+def test_resume_after_an_interrupt_is_bit_identical(optimizer, cls, tmp_path, monkeypatch,
+                                                    short_walk):
+    """2 iterations of the short walk (2 runs of 4 rollouts), interrupted after the first:
+    the second iteration runs from the restored state (mean, step size, covariance and
+    paths, RNG), which is all an interrupt after iteration 2 of 3 tested too."""
+    cfg = LearnConfig(task=short_walk, iterations=2, rollouts=4, runs=2, seed=1,
+                      optimizer=optimizer)
     full = run_learning(cfg, tmp_path / "full", threads=1, progress=False, plots=False)
     step = Learner.step
 
     def interrupted_step(self):
-        if self.iteration == 2:
+        if self.iteration == 1:
             raise KeyboardInterrupt
         return step(self)
 
@@ -85,7 +90,7 @@ def test_resume_after_an_interrupt_is_bit_identical(optimizer, cls, tmp_path, mo
     monkeypatch.setattr(Learner, "step", step)
     state = json.loads((tmp_path / "part" / "checkpoint.json").read_text())
     assert state["optimizers"][0]["kind"] == cls.__name__.upper()
-    assert state["optimizers"][0]["iteration"] == 2
+    assert state["optimizers"][0]["iteration"] == 1
     resumed = run_learning(cfg, tmp_path / "part", threads=1, resume=True, progress=False,
                            plots=False)
     np.testing.assert_array_equal(full.base, resumed.base)
@@ -104,10 +109,10 @@ def test_resume_after_an_interrupt_is_bit_identical(optimizer, cls, tmp_path, mo
     assert a == b
 
 
-def test_optimizers_differ_with_the_same_seeds_and_budget(tmp_path):
+def test_optimizers_differ_with_the_same_seeds_and_budget(tmp_path, short_walk):
     runs = {}
     for name in ("pibb", "cmaes"):
-        cfg = LearnConfig(task="walk", iterations=1, rollouts=4, runs=1, seed=1, optimizer=name)
+        cfg = LearnConfig(task=short_walk, iterations=1, rollouts=4, runs=1, seed=1, optimizer=name)
         learner = Learner(cfg, tmp_path / name, threads=1)
         learner.step()
         runs[name] = learner

@@ -21,26 +21,37 @@ def short_run(tmp_path, name, iterations, cfg=None):
 
 
 def test_short_learning_improves_and_is_deterministic(tmp_path):
-    a = short_run(tmp_path, "a", 8)
-    b = short_run(tmp_path, "b", 8)
+    """5 iterations of 6 rollouts of the full 6 s walk (seed 3). Measured: the mean reward
+    of iterations 2-4 beats that of 0-1 by 0.37 (seeds 0, 1, 2: 0.29, 0.13, 0.17), so the
+    0.05 margin still needs learning, not luck. A second run of the same seed repeats the
+    first 2 iterations bit for bit (rows and mean): unseeded randomness in the sampling,
+    the episode or the update shows from the first iteration on."""
+    cfg = LearnConfig(task="walk", iterations=5, rollouts=6, runs=1, seed=3)
+    a = Learner(cfg, tmp_path / "a", threads=1)
+    means = []
+    while a.iteration < cfg.iterations:
+        a.step()
+        means.append(a.opts[0].mean.copy())
+    b = short_run(tmp_path, "b", 2, cfg)
+    assert a.rows[:2] == b.rows                               # same seed, same result
+    assert np.array_equal(means[1], b.opts[0].mean)
     ra = [r["reward_mean"] for r in a.rows]
-    assert ra == [r["reward_mean"] for r in b.rows]          # same seed, same result
     assert np.mean(ra[-3:]) > np.mean(ra[:2]) + 0.05          # it learns to move forward
-    assert np.array_equal(a.opts[0].mean, b.opts[0].mean)
 
 
-def test_resume_equals_uninterrupted(tmp_path):
-    cfg = LearnConfig(task="walk", iterations=3, rollouts=4, runs=2, seed=1)
-    full = short_run(tmp_path, "full", 3, cfg)
+def test_resume_equals_uninterrupted(tmp_path, short_walk):
+    """2 iterations of the short walk, "killed" after the first: the resumed run continues
+    from restored optimizer, RNG and progress state, as after 2 of 3 iterations."""
+    cfg = LearnConfig(task=short_walk, iterations=2, rollouts=4, runs=2, seed=1)
+    full = short_run(tmp_path, "full", 2, cfg)
     w_full = full.finish()
     part = Learner(cfg, tmp_path / "part", threads=1)
     part.step()
-    part.step()
-    del part                                                  # "killed" after iteration 2
+    del part                                                  # "killed" after iteration 1
     with pytest.raises(UserError, match="--resume"):
         Learner(cfg, tmp_path / "part", threads=1)
     resumed = Learner(cfg, tmp_path / "part", threads=1, resume=True)
-    assert resumed.iteration == 2
+    assert resumed.iteration == 1
     resumed.step()
     w_res = resumed.finish()
     assert np.array_equal(w_full.base, w_res.base)
@@ -48,19 +59,19 @@ def test_resume_equals_uninterrupted(tmp_path):
         (tmp_path / "full" / "progress.csv").read_text()
 
 
-def test_weights_learned_at_another_cpg_frequency_load_back(tmp_path):
+def test_weights_learned_at_another_cpg_frequency_load_back(tmp_path, short_walk):
     """The weights file records the network's RBF settings, not the CPG's run frequency, so
     a run at 0.6 Hz (a sweep over frequency_hz) writes weights that load again."""
-    cfg = LearnConfig(task="walk", iterations=1, rollouts=2, runs=1, seed=1, frequency_hz=0.6)
+    cfg = LearnConfig(task=short_walk, iterations=1, rollouts=2, runs=1, seed=1, frequency_hz=0.6)
     short_run(tmp_path, "f", 1, cfg).finish()
     ws = load_weights(tmp_path / "f" / "weights.json")
     assert ws.meta["learning_frequency_hz"] == pytest.approx(0.30)
 
 
-def test_resume_with_other_settings_is_refused(tmp_path):
-    cfg = LearnConfig(task="walk", iterations=2, rollouts=4, runs=1, seed=1)
+def test_resume_with_other_settings_is_refused(tmp_path, short_walk):
+    cfg = LearnConfig(task=short_walk, iterations=2, rollouts=4, runs=1, seed=1)
     Learner(cfg, tmp_path / "x", threads=1).step()
-    other = LearnConfig(task="walk", iterations=2, rollouts=4, runs=1, seed=2)
+    other = LearnConfig(task=short_walk, iterations=2, rollouts=4, runs=1, seed=2)
     with pytest.raises(UserError, match="seed"):
         Learner(other, tmp_path / "x", threads=1, resume=True)
 
