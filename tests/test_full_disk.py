@@ -212,10 +212,15 @@ def _fill_mid_run(disk: SmallDisk, argv: list[str], ready) -> subprocess.Complet
 
 
 def test_learn_fails_cleanly_mid_run_and_resumes_identically(disk, tmp_path):
-    cmd = ["learn", "walk", "--iterations", "3", "--rollouts", "2", "--runs", "1",
+    """2 iterations: the disk fills once iteration 1's checkpoint is there, so iteration 2's
+    writes fail; the resume redoes iteration 2. The reference (a run that never saw a full
+    disk) runs in this process, with the settings the command line gives ``learn``."""
+    from locoadapt.experiments.learn import LearnConfig, run_learning
+
+    cmd = ["learn", "walk", "--iterations", "2", "--rollouts", "2", "--runs", "1",
            "--threads", "1", "--no-eval"]
-    ref = _run([*cmd, "--out", str(tmp_path / "ref")], tmp_path)
-    assert ref.returncode == 0, ref.stderr
+    run_learning(LearnConfig(task="walk", iterations=2, rollouts=2, runs=1, seed=0),
+                 tmp_path / "ref", threads=1, progress=False, plots=False)
     out = disk.root / "learn"
     proc = _fill_mid_run(disk, [*cmd, "--out", str(out)],
                          lambda: (out / "checkpoint.json").exists())
