@@ -1,16 +1,26 @@
 """``--physics-timestep`` on evaluate, course and reproduce (issue 16): parsed as ``1/N``
 or a number, refused (one line, exit 2) where it does not divide the control tick, and
-applied: an evaluation at 1/240 s runs 4 substeps a tick and says so in its output."""
+applied: an evaluation at 1/240 s runs 4 substeps a tick and says so in its output.
+
+The refusals run the command line's :func:`~locoadapt.cli.main` in this process (what
+``locoadapt`` runs, without a new interpreter's start-up per case): its exit status,
+whether argparse's own or main's, and its stderr."""
 
 import json
-import subprocess
-import sys
 
 import pytest
 
 from locoadapt.cli import main
 
-LOCOADAPT = [sys.executable, "-m", "locoadapt.cli"]
+
+def _refused(argv, capsys) -> tuple[int, str]:
+    """``main(argv)``'s exit status and stderr; an exception escaping it fails the test
+    (the traceback a user would see)."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:       # argparse's own refusal
+        code = exc.code
+    return code, capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -19,12 +29,11 @@ LOCOADAPT = [sys.executable, "-m", "locoadapt.cli"]
     (["reproduce", "--physics-timestep=-1/480"], "got -1/480"),
     (["reproduce", "--learn", "--physics-timestep", "1/960"], "not with --learn"),
 ])
-def test_bad_timestep_is_one_line_and_exit_2(argv, needle, tmp_path):
-    proc = subprocess.run(LOCOADAPT + argv + ["--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert needle in lines[-1] and "Traceback" not in proc.stderr
+def test_bad_timestep_is_one_line_and_exit_2(argv, needle, tmp_path, capsys):
+    code, err = _refused(argv + ["--out", str(tmp_path / "o")], capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert needle in lines[-1] and "Traceback" not in err
     assert not (tmp_path / "o").exists()
 
 
@@ -45,11 +54,10 @@ def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
     (["cot-frequency", "{out}", "--frequencies", "0.3,-1"], "positive number"),
     (["servo-delay", "{file}"], "{file}"),
 ])
-def test_bad_study_invocations(argv, needle, tmp_path):
+def test_bad_study_invocations(argv, needle, tmp_path, capsys):
     (tmp_path / "f").write_text("a file")
     subst = {"out": str(tmp_path / "o"), "file": str(tmp_path / "f")}
-    proc = subprocess.run(LOCOADAPT + [a.format(**subst) for a in argv],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    assert needle.format(**subst) in proc.stderr.strip().splitlines()[-1]
-    assert "Traceback" not in proc.stderr and not (tmp_path / "o").exists()
+    code, err = _refused([a.format(**subst) for a in argv], capsys)
+    assert code == 2, err
+    assert needle.format(**subst) in err.strip().splitlines()[-1]
+    assert "Traceback" not in err and not (tmp_path / "o").exists()
