@@ -12,19 +12,24 @@ LATEST := .venv-latest
 
 .PHONY: demo test test-latest bench lint lock clean weights reproduce
 
+# Installed by uv (the lock's own tool, pinned): exactly the lock's versions, in seconds
+# once its cache is warm (pip took about a minute for the same set).
+UV := $(VENV)/bin/uv
+
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r $(LOCK)
-	$(PY) -m pip install --quiet --no-deps -e .
+	$(PY) -m pip install --quiet uv==$(UV_VERSION)
+	$(UV) pip install --quiet --python $(PY) -r $(LOCK)
+	$(UV) pip install --quiet --python $(PY) --no-deps -e .
 	touch $(STAMP)
 
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/locoadapt demo
 
-# One pytest worker per core (pytest-xdist); a file's tests stay on one worker
-# (tests/conftest.py). TEST_WORKERS=0 runs the suite in this process.
-TEST_WORKERS ?= auto
+# pytest-xdist workers: one per core, plus one for the real-time bus tests, which mostly
+# wait on the wall clock (tests/conftest.py groups them). TEST_WORKERS=0 runs the suite in
+# this process.
+TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
 PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist loadgroup
 
 test: $(STAMP)
@@ -41,8 +46,7 @@ test-latest:
 
 # Re-resolve the lock to the newest releases; then run `make test` and commit the lock.
 lock: $(STAMP)
-	$(PY) -m pip install --quiet uv==$(UV_VERSION)
-	$(VENV)/bin/uv pip compile pyproject.toml $(LOCK_EXTRAS) --universal \
+	$(UV) pip compile pyproject.toml $(LOCK_EXTRAS) --universal \
 	    --fork-strategy fewest --python-version 3.11 --upgrade --quiet -o $(LOCK)
 	@echo "$(LOCK) refreshed; run 'make test' before committing it"
 

@@ -52,20 +52,26 @@ def pytest_sessionstart(session) -> None:
             reporter.write_line(line)
 
 
-# Under pytest-xdist (`make test` runs `pytest -n auto --dist loadgroup`), a group runs on
-# one worker. Each file is a group of its own, so its module fixtures are built once; these
-# folders are one group each: the Ray tests (one Ray runtime at a time on the machine) and
-# the replay tests (one course run, one Chromium, shared through their conftest).
+# Under pytest-xdist (`make test` runs `pytest -n WORKERS --dist loadgroup`), a group runs
+# on one worker. Each file is a group of its own, so its module fixtures are built once;
+# these folders are one group each: the Ray tests (one Ray runtime at a time on the
+# machine) and the replay tests (one course run, one Chromium). The tests that talk to an
+# emulated bus in real time (those using the ``realtime`` fixture below) are one group, so
+# that two of them never share the cores: they mostly wait on the wall clock, and the
+# Makefile starts one worker more than there are cores for them.
 SHARED_GROUPS = ("parallel", "replay")
+REALTIME_GROUP = "realtime"
 
-FIRST = ("test_bad_invocations.py", "test_reproduce_quick.py", "hardware/test_hw_safety.py",
-         "hardware/test_hw_docs_commands.py", "hardware/test_hw_run.py", "parallel",
-         "learn/test_learning.py")
+FIRST = (REALTIME_GROUP, "test_bad_invocations.py", "experiments/test_reproduce_quick.py",
+         "parallel", "test_full_disk.py", "learn/test_learning.py", "test_signals.py",
+         "test_interrupts.py")
 """Groups that take longest (measured with `pytest --durations=0`), scheduled first so a
 long one does not start last and run alone at the end."""
 
 
 def _group(item) -> str:
+    if "realtime" in getattr(item, "fixturenames", ()):
+        return REALTIME_GROUP
     rel = item.path.relative_to(Path(__file__).parent).as_posix()
     top = rel.split("/", 1)[0]
     return top if top in SHARED_GROUPS else rel

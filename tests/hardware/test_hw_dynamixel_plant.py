@@ -145,8 +145,14 @@ def test_servo_in_the_wrong_operating_mode(emulator):
 
     port = sdk.PortHandler(emulator.port)
     port.openPort()
-    assert sdk.PacketHandler(2.0).write1ByteTxRx(port, 7, ct.OPERATING_MODE.address, 1)[0] == 0
+    results = []
+    for _ in range(5):          # a one-off write without the plant's retries: retried here
+        results.append(sdk.PacketHandler(2.0).write1ByteTxRx(port, 7,
+                                                             ct.OPERATING_MODE.address, 1)[0])
+        if results[-1] == sdk.COMM_SUCCESS:
+            break
     port.closePort()
+    assert results[-1] == sdk.COMM_SUCCESS, results
     msg = _connect_error(emulator)
     assert msg.startswith("preflight check operating_mode failed: servo 7 (lh_tc): "
                           "operating_mode is 1 (velocity), expected 3 (position control)")

@@ -189,19 +189,30 @@ def test_emulator_command_line_serves_until_ctrl_c(lines, until):
     assert errors == []
 
 
+def _txrx(call, *args):
+    """An SDK transaction, repeated (up to 5 times) while it fails to communicate, as the
+    plant's reads are: this test checks the values, not that no reply is ever late."""
+    for _ in range(5):
+        out = call(*args)
+        if out[-2] == sdk.COMM_SUCCESS:
+            break
+    return out
+
+
 def test_emulator_presents_the_servo_model(bus):
     emu, port, ph = bus
     # start: standing pose (default calibration), read through the SDK
-    counts = [ph.read4ByteTxRx(port, i, ct.PRESENT_POSITION.address)[0] for i in (1, 2, 3)]
+    counts = [_txrx(ph.read4ByteTxRx, port, i, ct.PRESENT_POSITION.address)[0]
+              for i in (1, 2, 3)]
     assert counts[0] == 2048
     assert ct.counts_to_rad(counts[2]) == pytest.approx(-1.75, abs=ct.RAD_PER_COUNT)
     # full-PWM step: velocity at the no-load speed, current near the stall current (u = 1)
-    assert ph.write4ByteTxRx(port, 1, ct.GOAL_POSITION.address, 2048 + 2000) == (OK, 0)
-    assert ph.write1ByteTxRx(port, 1, ct.TORQUE_ENABLE.address, 1) == (OK, 0)
+    assert _txrx(ph.write4ByteTxRx, port, 1, ct.GOAL_POSITION.address, 2048 + 2000) == (OK, 0)
+    assert _txrx(ph.write1ByteTxRx, port, 1, ct.TORQUE_ENABLE.address, 1) == (OK, 0)
     time.sleep(0.05)
-    cur = ct.to_signed(ph.read2ByteTxRx(port, 1, ct.PRESENT_CURRENT.address)[0], 2)
+    cur = ct.to_signed(_txrx(ph.read2ByteTxRx, port, 1, ct.PRESENT_CURRENT.address)[0], 2)
     time.sleep(0.25)
-    vel = ct.to_signed(ph.read4ByteTxRx(port, 1, ct.PRESENT_VELOCITY.address)[0], 4)
+    vel = ct.to_signed(_txrx(ph.read4ByteTxRx, port, 1, ct.PRESENT_VELOCITY.address)[0], 4)
     assert ct.velocity_to_radps(vel) == pytest.approx(4.8, rel=0.05)
     assert 0 < ct.current_to_amps(cur) < 2.3
     assert np.isfinite(emu.servo_positions_rad()).all()
