@@ -31,34 +31,44 @@ def bus(emulator):
     port.closePort()
 
 
+def _txrx(call, *args):
+    """An SDK transaction, repeated (up to 5 times) while it fails to communicate, as the
+    plant's reads are: this test checks the values, not that no reply is ever late."""
+    for _ in range(5):
+        out = call(*args)
+        if out[-2] == sdk.COMM_SUCCESS:
+            break
+    return out
+
+
 def test_ping_read_write(bus):
     emu, port, ph = bus
-    assert ph.ping(port, 1) == (1020, OK, 0)
-    assert ph.ping(port, 30)[1] == sdk.COMM_RX_TIMEOUT  # nobody there
-    assert ph.read2ByteTxRx(port, 18, ct.MODEL_NUMBER.address) == (1020, OK, 0)
-    assert ph.read1ByteTxRx(port, 3, ct.FIRMWARE_VERSION.address) == (
+    assert _txrx(ph.ping, port, 1) == (1020, OK, 0)
+    assert _txrx(ph.ping, port, 30)[1] == sdk.COMM_RX_TIMEOUT  # nobody there
+    assert _txrx(ph.read2ByteTxRx, port, 18, ct.MODEL_NUMBER.address) == (1020, OK, 0)
+    assert _txrx(ph.read1ByteTxRx, port, 3, ct.FIRMWARE_VERSION.address) == (
         DEFAULT_FIRMWARE_VERSION, OK, 0)
-    assert ph.read1ByteTxRx(port, 3, ct.ID.address)[0] == 3
-    assert ph.read1ByteTxRx(port, 3, ct.OPERATING_MODE.address)[0] == 3
-    assert ph.write1ByteTxRx(port, 3, ct.LED.address, 1) == (OK, 0)
-    assert ph.read1ByteTxRx(port, 3, ct.LED.address)[0] == 1
+    assert _txrx(ph.read1ByteTxRx, port, 3, ct.ID.address)[0] == 3
+    assert _txrx(ph.read1ByteTxRx, port, 3, ct.OPERATING_MODE.address)[0] == 3
+    assert _txrx(ph.write1ByteTxRx, port, 3, ct.LED.address, 1) == (OK, 0)
+    assert _txrx(ph.read1ByteTxRx, port, 3, ct.LED.address)[0] == 1
     # access rules: read-only, EEPROM while torque is on, partial multi-byte write
-    assert ph.write2ByteTxRx(port, 3, ct.MODEL_NUMBER.address, 7) == (OK, 0x07)
-    assert ph.write1ByteTxRx(port, 3, ct.TORQUE_ENABLE.address, 1) == (OK, 0)
-    assert ph.write1ByteTxRx(port, 3, ct.OPERATING_MODE.address, 1) == (OK, 0x07)
-    assert ph.write2ByteTxRx(port, 3, ct.GOAL_POSITION.address, 5) == (OK, 0x05)
-    assert ph.write4ByteTxRx(port, 3, ct.GOAL_POSITION.address, 5000) == (OK, 0x06)
-    assert ph.write1ByteTxRx(port, 3, ct.TORQUE_ENABLE.address, 2) == (OK, 0x04)
-    assert ph.factoryReset(port, 3, 0x01) == (OK, 0x02)  # not emulated: instruction error
+    assert _txrx(ph.write2ByteTxRx, port, 3, ct.MODEL_NUMBER.address, 7) == (OK, 0x07)
+    assert _txrx(ph.write1ByteTxRx, port, 3, ct.TORQUE_ENABLE.address, 1) == (OK, 0)
+    assert _txrx(ph.write1ByteTxRx, port, 3, ct.OPERATING_MODE.address, 1) == (OK, 0x07)
+    assert _txrx(ph.write2ByteTxRx, port, 3, ct.GOAL_POSITION.address, 5) == (OK, 0x05)
+    assert _txrx(ph.write4ByteTxRx, port, 3, ct.GOAL_POSITION.address, 5000) == (OK, 0x06)
+    assert _txrx(ph.write1ByteTxRx, port, 3, ct.TORQUE_ENABLE.address, 2) == (OK, 0x04)
+    assert _txrx(ph.factoryReset, port, 3, 0x01) == (OK, 0x02)  # not emulated: instruction error
     assert emu.torque_enabled()[3] and not emu.torque_enabled()[4]
 
 
 def test_stuffed_values_survive_both_directions(bus):
     emu, port, ph = bus
     value = 0x00FDFFFF  # little-endian FF FF FD 00: the header pattern, stuffed on the wire
-    assert ph.write4ByteTxRx(port, 2, ct.PROFILE_VELOCITY.address, value) == (OK, 0)
+    assert _txrx(ph.write4ByteTxRx, port, 2, ct.PROFILE_VELOCITY.address, value) == (OK, 0)
     assert emu.read_entry(2, ct.PROFILE_VELOCITY) == value
-    assert ph.read4ByteTxRx(port, 2, ct.PROFILE_VELOCITY.address) == (value, OK, 0)
+    assert _txrx(ph.read4ByteTxRx, port, 2, ct.PROFILE_VELOCITY.address) == (value, OK, 0)
 
 
 def test_sync_write_then_sync_read_round_trip(bus):
@@ -187,16 +197,6 @@ def test_emulator_command_line_serves_until_ctrl_c(lines, until):
     assert proc.returncode == 0, errors
     assert rest == ["locoadapt emulator: stopped"]
     assert errors == []
-
-
-def _txrx(call, *args):
-    """An SDK transaction, repeated (up to 5 times) while it fails to communicate, as the
-    plant's reads are: this test checks the values, not that no reply is ever late."""
-    for _ in range(5):
-        out = call(*args)
-        if out[-2] == sdk.COMM_SUCCESS:
-            break
-    return out
 
 
 def test_emulator_presents_the_servo_model(bus):
