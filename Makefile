@@ -26,10 +26,12 @@ $(STAMP): pyproject.toml $(LOCK)
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/locoadapt demo
 
-# pytest-xdist workers: one per core, plus one for the real-time bus tests, which mostly
-# wait on the wall clock (tests/conftest.py groups them). TEST_WORKERS=0 runs the suite in
-# this process.
-TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(len(os.sched_getaffinity(0)) + 1)")
+# pytest-xdist workers: two per core. Many tests wait (on subprocesses, on the wall clock
+# of the real-time bus tests, which tests/conftest.py keeps on one worker), and on a machine
+# busy with other work more workers keep the suite's share of the cores. Measured on
+# 2 cores, whole suite: 3 workers 244 s idle, 4 workers 189 s idle. TEST_WORKERS=0 runs
+# the suite in this process.
+TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(2 * len(os.sched_getaffinity(0)))")
 PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist loadgroup
 
 test: $(STAMP)

@@ -27,7 +27,11 @@ def bus(emulator):
     """(emulator, PortHandler, PacketHandler): the plain SDK classes, unmodified."""
     port = sdk.PortHandler(emulator.port)
     assert port.openPort() and port.setBaudRate(1_000_000)
-    yield emulator, port, sdk.PacketHandler(2.0)
+    ph = sdk.PacketHandler(2.0)
+    deadline = time.monotonic() + 60.0      # failsafe: the emulator answers in ms idle
+    while ph.ping(port, 1)[1] != sdk.COMM_SUCCESS:     # the bus is up
+        assert time.monotonic() < deadline, "the emulator never answered a ping"
+    yield emulator, port, ph
     port.closePort()
 
 
@@ -204,7 +208,7 @@ def test_emulator_presents_the_servo_model(bus):
     # start: standing pose (default calibration), read through the SDK
     counts = [_txrx(ph.read4ByteTxRx, port, i, ct.PRESENT_POSITION.address)[0]
               for i in (1, 2, 3)]
-    assert counts[0] == 2048
+    assert counts[0] == 2048, counts
     assert ct.counts_to_rad(counts[2]) == pytest.approx(-1.75, abs=ct.RAD_PER_COUNT)
     # full-PWM step: velocity at the no-load speed, current near the stall current (u = 1)
     assert _txrx(ph.write4ByteTxRx, port, 1, ct.GOAL_POSITION.address, 2048 + 2000) == (OK, 0)
