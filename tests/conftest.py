@@ -109,11 +109,20 @@ def realtime():
     threads and processes started meanwhile inherit it. Where that is not permitted (not
     root, no CAP_SYS_NICE) the tests run at the normal priority and a busy machine may
     fail them; yields whether it worked."""
+    import sys
+
     try:
         os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(REALTIME_RR_PRIORITY))
         raised = True
     except (AttributeError, OSError):
         raised = False
+    # the emulated servos and the host share this interpreter (on the robot they are
+    # separate hardware): the SDK's receive loop polls while it holds the GIL, and at the
+    # default 5 ms switch interval a reply that needs a few hand-overs misses the SDK's
+    # 34 ms timeout; 0.5 ms hands the GIL over ten times sooner
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
     yield raised
+    sys.setswitchinterval(interval)
     if raised:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
