@@ -14,6 +14,20 @@ def _realtime(realtime):
     return realtime
 
 
+RAW_SDK_LATENCY_MS = 100
+"""The SDK's latency figure for tests that use the plain SDK classes on the emulator (its
+packet timeout is twice it plus the bytes' time): those tests check the protocol's values
+and rules, not reply times, and the emulated servos share the interpreter and the cores
+with the test (with the SDK's 16 ms, replies were late 5 times in a row on a busy machine)."""
+
+
+@pytest.fixture
+def raw_sdk_timeouts(monkeypatch):
+    import dynamixel_sdk.port_handler as ph
+
+    monkeypatch.setattr(ph, "LATENCY_TIMER", RAW_SDK_LATENCY_MS)
+
+
 @pytest.fixture
 def make_emulator():
     """Factory: ``make_emulator(**EmulatorConfig fields)`` -> a started emulator, stopped

@@ -23,7 +23,7 @@ OK = sdk.COMM_SUCCESS
 
 
 @pytest.fixture
-def bus(emulator):
+def bus(emulator, raw_sdk_timeouts):
     """(emulator, PortHandler, PacketHandler): the plain SDK classes, unmodified."""
     port = sdk.PortHandler(emulator.port)
     assert port.openPort() and port.setBaudRate(1_000_000)
@@ -166,7 +166,7 @@ def _answered(reply):
     return reply if reply[-2] == OK else None
 
 
-def test_emulator_command_line_serves_until_ctrl_c(lines, until):
+def test_emulator_command_line_serves_until_ctrl_c(lines, until, raw_sdk_timeouts):
     """Event-driven: waits for the port line and, after Ctrl-C, for the "stopped" line and
     the exit; the timeouts are failsafes (idle: about 2 s to start, 0.5 s to stop)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -222,7 +222,7 @@ def test_emulator_presents_the_servo_model(bus):
     assert np.isfinite(emu.servo_positions_rad()).all()
 
 
-def test_emulate_function_serves_until_stopped():
+def test_emulate_function_serves_until_stopped(raw_sdk_timeouts):
     import io
     import threading
 

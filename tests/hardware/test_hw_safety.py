@@ -349,7 +349,7 @@ def test_kill_9_of_the_run_and_its_guardian_trips_every_servos_bus_watchdog(make
 
 # --- preflight, connect check ----------------------------------------------------------
 def test_wrong_return_delay_time_and_operating_mode_found_and_fixed(make_emulator, capsys,
-                                                                   until):
+                                                                   until, raw_sdk_timeouts):
     import dynamixel_sdk as sdk
 
     emu = make_emulator(return_delay_time=250)
