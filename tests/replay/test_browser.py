@@ -164,7 +164,8 @@ def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, rea
     from locoadapt.replay.recording import Recording, from_run_log
     from locoadapt.replay.scene import root_qpos0
 
-    scale = 2.0                     # 2 s ramp + 2 s walk + 2.5 s sit in 3.25 s of wall time
+    scale = 1.0     # real time: 2 s ramp + 2 s walk + 2.5 s sit (at 2x a busy machine let the
+    #                 emulated body lag: it once walked 4.6 mm in the 2 s)
     pose_file = tmp_path / "pose.bin"
     emu = BusEmulator(EmulatorConfig(mode="mujoco", time_scale=scale,
                                      pose_file=str(pose_file))).start()
