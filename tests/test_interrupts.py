@@ -123,9 +123,10 @@ def _interrupt(case: Interrupt, work: Path):
         try:
             stdout, stderr = proc.communicate(timeout=EXIT_FAILSAFE_S)
         except subprocess.TimeoutExpired:
-            waited = f"no exit within {EXIT_FAILSAFE_S:.0f} s of SIGINT"
             proc.kill()
             stdout, stderr = proc.communicate()
+            waited = (f"no exit within {EXIT_FAILSAFE_S:.0f} s of SIGINT; its stderr "
+                      f"ended with: {stderr[-600:]!r}")
     finally:
         if proc.poll() is None:       # never leave a 900 s run behind (a failed test)
             proc.kill()

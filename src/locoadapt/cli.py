@@ -23,6 +23,7 @@ import sys  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 from locoadapt import budget, signals  # noqa: E402
 from locoadapt.errors import Interrupted, OutputError, UserError  # noqa: E402
@@ -529,6 +530,8 @@ def main(argv: list[str] | None = None) -> int:
         if not _caused_by_interrupt(err):
             raise
         return _interrupted()
+    except BrokenPipeError:             # stdout piped into `head` (which has quit)
+        return _closed_pipe()
     except OSError as err:              # a failed read or write outside the writers
         signals.ignore_further()
         where = f" ({err.filename})" if err.filename else ""
@@ -552,6 +555,23 @@ def _interrupted() -> int:
     return signals.exit_status()
 
 
+SIGPIPE_EXIT = 141
+"""Exit status after the reader of stdout went away (128 + SIGPIPE, what the shell shows
+for a program ended by a closed pipe)."""
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout has gone (``locoadapt run | head``): end quietly, with no
+    traceback and no "Exception ignored" at exit (stdout goes to /dev/null from here)."""
+    signals.ignore_further()
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return SIGPIPE_EXIT
+
+
 def _caused_by_interrupt(err: BaseException) -> bool:
     seen = set()
     e: BaseException | None = err
@@ -569,7 +589,18 @@ def entry() -> None:
     KeyboardInterrupt passed through a C extension that leaves CPython's "unhandled
     KeyboardInterrupt" mark (which would make the interpreter kill itself with SIGINT at
     exit, status -2): the exit handlers run and the streams are flushed first."""
-    code = main()
+    try:
+        code = main()
+    except SystemExit as exc:           # argparse's --help and --version
+        if not isinstance(exc.code, (int, type(None))):
+            raise
+        code = exc.code or 0
+    try:
+        sys.stdout.flush()              # what is still buffered, while a closed pipe is
+    except BrokenPipeError:             # an error this process can still report quietly
+        code = _closed_pipe()
+    except (OSError, ValueError):
+        pass
     if code > 128:
         import atexit
 
@@ -1171,7 +1202,7 @@ def _run(args: argparse.Namespace) -> int:
     if isinstance(summary, int):
         return summary
     for k, v in summary.items():
-        print(f"{k}: {v}")
+        print(f"{k}: {_human(v)}")
     timing = summary.get("timing")
     if timing and timing["warning"]:
         print(f"locoadapt: warning: {timing['late_ticks']} of {timing['ticks']} ticks were "
@@ -1186,6 +1217,18 @@ def _run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return HARDWARE_FAULT_EXIT
     return 0 if summary["safe_state"] == "ok" else 1
+
+
+def _human(value: Any) -> str:
+    """A summary value as a person reads it: floats to 4 significant digits, a dict as
+    ``key value, ...`` (the unit is in each key's name), lists comma-separated."""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_human(v)}" for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_human(v) for v in value)
+    return str(value)
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -1255,6 +1298,8 @@ def _convergence_study(args: argparse.Namespace) -> int:
         result = convergence.run_study(cfg, weights)
         convergence.write_study(out, result)
     print(convergence.render_table(result))
+    if "adoption" in result:
+        print(convergence.render_adoption(result["adoption"]))
     print(f"outputs in {out}")
     return 0
 

@@ -24,6 +24,9 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
 """The signals handled like Ctrl-C."""
 
 _received: list[int] = []
+_settled: list[bool] = [False]
+"""Whether the stop signal was seen to act (the run ended, or :func:`raise_if_lost` raised
+its KeyboardInterrupt again)."""
 _IGNORED_AT_START = frozenset(s for s in STOP_SIGNALS if s != signal.SIGINT
                               and signal.getsignal(s) is signal.SIG_IGN)
 """Stop signals this process was started with ignored (``nohup``: SIGHUP): they stay
@@ -71,6 +74,7 @@ def install() -> None:
     is ignored, e.g. SIGHUP under ``nohup``, stays ignored). A no-op outside the main
     thread."""
     _received.clear()
+    _settled[0] = False
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:
@@ -78,8 +82,22 @@ def install() -> None:
             signal.signal(s, _raise)
 
 
+def raise_if_lost() -> None:
+    """Raise again, once, the KeyboardInterrupt of a stop signal the run is still running
+    after. A KeyboardInterrupt raised while the main thread was inside a ``__del__``, a
+    weakref callback or a GC pass is printed as "Exception ignored" (or not at all, under a
+    silent ``sys.unraisablehook``) and then forgotten: the run would go on to its end as if
+    Ctrl-C had never been pressed. The simulation's tick calls this, so such a signal stops
+    the run one control tick later. A no-op outside the main thread, and once the run is
+    ending (:func:`ignore_further`)."""
+    if _received and not _settled[0] and threading.current_thread() is threading.main_thread():
+        _settled[0] = True
+        raise KeyboardInterrupt(f"signal {_received[0]}")
+
+
 def ignore_further() -> None:
     """Ignore the stop signals from now on (the run is ending and says so)."""
+    _settled[0] = True
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:

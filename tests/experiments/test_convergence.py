@@ -10,6 +10,7 @@ import pytest
 
 from locoadapt.experiments.convergence import (
     ConvergenceConfig,
+    adoption,
     converged,
     judge,
     run_study,
@@ -50,3 +51,28 @@ def test_outputs(short_study, tmp_path):
                                     "cost_of_transport_electrical_no_standby"}
     table = (tmp_path / "results.md").read_text()
     assert "| speed_mps | 1.1 |" in table
+
+
+def test_adoption_takes_the_cheapest_timestep_within_5_percent_or_the_noise():
+    """Synthetic figures (8 paired rollouts): "a" is 3% off at 1/240 s and 8% off at
+    1/120 s; "b" is noisy (floor above 5%) and 6% off at both: 1/240 s is adopted, the
+    cheaper 1/120 s fails on "a" alone."""
+    rng = np.random.default_rng(1)
+    a = 1.0 + 0.002 * rng.normal(size=8)
+    b = 1.0 + 0.3 * rng.normal(size=8)
+    steps = (1 / 120, 1 / 240, 1 / 480, 1 / 1920)
+    result = {"config": {"timesteps_s": list(steps)},
+              "figures": {"a": {"1.1": judge({1 / 120: a * 1.08, 1 / 240: a * 1.03,
+                                              1 / 480: a * 1.01, 1 / 1920: a})},
+                          "b": {"1.1": judge({1 / 120: b + 0.06, 1 / 240: b + 0.06,
+                                              1 / 480: b, 1 / 1920: b})}},
+              "wall_by_run_s": {"1.1 Hz, 1/120 s": 1.0, "1.1 Hz, 1/240 s": 2.0,
+                                "1.1 Hz, 1/480 s": 4.0, "1.1 Hz, 1/1920 s": 16.0,
+                                "DIL, 1/480 s": 4.0, "DIL, 1/240 s": 2.0}}
+    adopt = adoption(result, 1 / 480)
+    rows = {round(1 / r["timestep_s"]): r for r in adopt["rows"]}
+    assert not rows[120]["passes"] and len(rows[120]["failed"]) == 1
+    assert rows[120]["failed"][0].startswith("a @ 1.1")
+    assert rows[240]["passes"] and rows[480]["passes"]
+    assert adopt["adopted_timestep_s"] == 1 / 240 and adopt["current_passes"] is True
+    assert rows[240]["speedup_vs_current"] == 2.0       # (4 + 4) / (2 + 2)

@@ -208,7 +208,7 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
         for row in j["rows"]:
             row["substeps_per_tick"] = round(1 / (control_rate * row["timestep_s"]))
         figures[name] = {"DIL": j}
-    return {"config": {"timesteps_s": list(cfg.timesteps_s),
+    result = {"config": {"timesteps_s": list(cfg.timesteps_s),
                        "frequencies_hz": list(cfg.frequencies_hz), "rollouts": cfg.rollouts,
                        "seconds": cfg.seconds, "seed": cfg.seed,
                        "dil_trials": cfg.dil_trials, "dil_seconds": cfg.dil_seconds,
@@ -222,11 +222,79 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
                                               for x in v] for k, v in dil[dt].items()}
                         for dt in cfg.timesteps_s}} if dil else {}),
             "wall_s": time.perf_counter() - t0, "wall_by_run_s": walls}
+    if any(abs(dt - weights.robot.physics_timestep_s) < 1e-12 for dt in cfg.timesteps_s):
+        result["adoption"] = adoption(result, weights.robot.physics_timestep_s)
+    return result
 
 
 def converged(result: dict[str, Any], figure: str, frequency_hz: float) -> bool | None:
     """Whether ``figure`` converged at ``frequency_hz`` in a :func:`run_study` result."""
     return result["figures"][figure][f"{frequency_hz:g}"]["converged"]
+
+
+ADOPTION_TOLERANCE = 0.05
+"""A cheaper timestep is adopted when every figure stays within this fraction of the
+reference's value, or within the figure's noise floor where that is larger (issue 16)."""
+
+
+def adoption(result: dict[str, Any], current_timestep_s: float,
+             tolerance: float = ADOPTION_TOLERANCE) -> dict[str, Any]:
+    """Which timestep to simulate with, judged against the converged reference (the finest
+    timestep of the study): per timestep, the figures (at every frequency, and the DIL's)
+    whose discretisation error exceeds ``max(tolerance * |reference|, noise floor)``, and
+    the speed-up (the study's wall time at ``current_timestep_s`` over its wall time at
+    that timestep, walks and DIL trials together, in this one run). ``adopted``: the
+    passing timestep with the largest speed-up (None if none passes, the reference
+    excluded); ``current`` says whether today's passes."""
+    steps = sorted(result["config"]["timesteps_s"], reverse=True)
+    ref_dt = steps[-1]
+    walls = result["wall_by_run_s"]
+    wall = {dt: sum(v for k, v in walls.items() if k.endswith(f", 1/{round(1 / dt)} s"))
+            for dt in steps}
+    rows = []
+    for dt in steps[:-1]:
+        failed = []
+        for name, by_f in result["figures"].items():
+            for f, j in by_f.items():
+                ref = next(r for r in j["rows"] if r["timestep_s"] == ref_dt)
+                row = next(r for r in j["rows"] if r["timestep_s"] == dt)
+                if row["error"] is None or ref["mean"] is None:
+                    failed.append(f"{name} @ {f}: no value")
+                    continue
+                bound = max(tolerance * abs(ref["mean"]), row["noise_floor"] or 0.0)
+                if abs(row["error"]) > bound:
+                    failed.append(f"{name} @ {f}: {row['error']:+.3g} beyond +-{bound:.3g}")
+        speedup = (wall[current_timestep_s] / wall[dt]
+                   if current_timestep_s in wall and wall[dt] > 0 else None)
+        rows.append({"timestep_s": dt, "passes": not failed, "failed": failed,
+                     "wall_s": wall[dt], "speedup_vs_current": speedup})
+    passing = [r for r in rows if r["passes"]]
+    best = max(passing, key=lambda r: r["speedup_vs_current"] or 0.0) if passing else None
+    current = next((r for r in rows if abs(r["timestep_s"] - current_timestep_s) < 1e-12),
+                   None)
+    return {"reference_timestep_s": ref_dt, "current_timestep_s": current_timestep_s,
+            "tolerance": tolerance, "rows": rows,
+            "adopted_timestep_s": None if best is None else best["timestep_s"],
+            "current_passes": None if current is None else current["passes"]}
+
+
+def render_adoption(adopt: dict[str, Any]) -> str:
+    """The adoption table (markdown)."""
+    lines = ["", "## Which timestep to simulate with", "",
+             f"Reference 1/{round(1 / adopt['reference_timestep_s'])} s (the finest). A "
+             f"timestep passes when every figure above, at every frequency, is within "
+             f"{adopt['tolerance']:.0%} of the reference or within its noise floor where "
+             f"that is larger. Speed-up: this run's wall time at today's "
+             f"1/{round(1 / adopt['current_timestep_s'])} s over that at the timestep.", "",
+             "| timestep | passes | speed-up | figures beyond the bound |", "|---|---|---|---|"]
+    for r in adopt["rows"]:
+        sp = "-" if r["speedup_vs_current"] is None else f"{r['speedup_vs_current']:.2f}x"
+        lines.append(f"| 1/{round(1 / r['timestep_s'])} s | {'yes' if r['passes'] else 'no'}"
+                     f" | {sp} | {'; '.join(r['failed']) or '-'} |")
+    a = adopt["adopted_timestep_s"]
+    lines += ["", "Adopted: " + ("none of the cheaper timesteps passes" if a is None else
+                                 f"1/{round(1 / a)} s")]
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(x: float | None, digits: int = 4) -> str:
@@ -269,9 +337,12 @@ def render_table(result: dict[str, Any]) -> str:
 def write_study(out: Path, result: dict[str, Any]) -> None:
     """``results.json`` and ``results.md`` into ``out``, all or none."""
     out = Path(out)
+    table = render_table(result)
+    if "adoption" in result:
+        table += render_adoption(result["adoption"])
     with deferred_interrupts(), atomic_files(out) as tmp:
         save_json_atomic(tmp / "results.json", result)
-        write_text_atomic(tmp / "results.md", render_table(result))
+        write_text_atomic(tmp / "results.md", table)
 
 
 def parse_list(text: str, what: str) -> Sequence[float]:

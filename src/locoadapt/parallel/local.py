@@ -174,7 +174,11 @@ class LocalBackend:
             _kill_workers(pool)
             raise
         finally:
-            pool.shutdown(wait=not running, cancel_futures=True)
+            # wait even when stopped (the workers are dead by now): the pool's manager
+            # thread then ends here, and the pool's queues are freed in this thread. Left
+            # to that thread, their semaphores are unlinked while the process exits, and
+            # multiprocessing's resource tracker warns of a "leaked semaphore" on stderr.
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def rollout_engine(self, engine: Any) -> Any:
         """Today's batched engine, unchanged: every rollout of an iteration in one batch."""

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from locoadapt import signals
 from locoadapt.errors import OutputError, UserError, output_error
 from locoadapt.io import atomic_path
 
@@ -102,21 +103,24 @@ def rendering_available() -> bool:
     """True if this process can render offscreen (probed once, with an 8 x 8 renderer of
     an empty model, closed at once)."""
     if not _RENDERING:
-        # a context that fails half-way complains again from its __del__: keep it quiet
-        hook, sys.unraisablehook = sys.unraisablehook, lambda unraisable: None
-        try:
+        # a context that fails half-way complains again from its __del__: keep it quiet;
+        # Ctrl-C is held back meanwhile (and raised after the probe), since a
+        # KeyboardInterrupt raised inside such a __del__ would vanish into the silent hook
+        with signals.deferred():
+            hook, sys.unraisablehook = sys.unraisablehook, lambda unraisable: None
             try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    model = mujoco.MjModel.from_xml_string("<mujoco/>")
-                    mujoco.Renderer(model, height=8, width=8).close()
-                ok = True
-            except Exception:  # the GL back ends raise various types
-                ok = False
-            gc.collect()
-        finally:
-            sys.unraisablehook = hook
-        _RENDERING.append(ok)
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        model = mujoco.MjModel.from_xml_string("<mujoco/>")
+                        mujoco.Renderer(model, height=8, width=8).close()
+                    ok = True
+                except Exception:  # the GL back ends raise various types
+                    ok = False
+                gc.collect()
+            finally:
+                sys.unraisablehook = hook
+            _RENDERING.append(ok)
     return _RENDERING[0]
 
 

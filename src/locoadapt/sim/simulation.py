@@ -22,6 +22,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from locoadapt import signals
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.scene import HOLD_EQUALITY
 from locoadapt.sim.sensors import Observation, YawUnwrapper, obstacle_signal, quat_to_rpy
@@ -274,6 +275,7 @@ class BatchSimulation:
     # ------------------------------------------------------------------ stepping
     def step(self, commands: np.ndarray) -> Observation:
         """Send ``commands`` (n_sims, J) joint targets (rad) and advance one control tick."""
+        signals.raise_if_lost()     # Ctrl-C that a __del__ swallowed stops the run here
         commands = np.asarray(commands, dtype=float)
         if commands.shape != (self.n_sims, len(self._act)):
             raise ValueError(f"commands must have shape {(self.n_sims, len(self._act))}")

@@ -1,0 +1,54 @@
+"""Ctrl-C is never lost: a stop signal whose KeyboardInterrupt was raised inside a
+``__del__`` (where Python prints "Exception ignored" and carries on) stops the simulation
+at its next control tick, once."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+import numpy as np
+import pytest
+
+from locoadapt import signals
+from locoadapt.robots.morf import MJCF_PATH, MORF
+from locoadapt.sim.scene import build_model
+from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+
+
+class _SignalledWhileCollected:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)     # the handler runs inside this __del__
+
+
+@pytest.fixture
+def installed():
+    saved = {s: signal.getsignal(s) for s in signals.STOP_SIGNALS}
+    signals.install()
+    yield
+    signals.install()                   # forgets the recorded signal
+    for s, handler in saved.items():
+        signal.signal(s, handler)
+
+
+def test_a_swallowed_ctrl_c_stops_the_next_tick_once(installed, monkeypatch):
+    swallowed = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: swallowed.append(u.exc_type))
+    sim = BatchSimulation(build_model(MJCF_PATH), 1, MORF, SimulationConfig(n_threads=1))
+    hold = np.zeros((1, sim.robot.n_joints))
+    sim.step(hold)
+    _SignalledWhileCollected()          # collected at once: the interrupt is swallowed
+    assert swallowed == [KeyboardInterrupt]
+    assert signals.recorded()
+    with pytest.raises(KeyboardInterrupt):
+        sim.step(hold)
+    sim.step(hold)                       # raised once: cleanup that steps goes on
+    assert sim.tick == 2
+
+
+def test_no_signal_no_raise(installed):
+    sim = BatchSimulation(build_model(MJCF_PATH), 1, MORF, SimulationConfig(n_threads=1))
+    for _ in range(3):
+        sim.step(np.zeros((1, sim.robot.n_joints)))
+    assert sim.tick == 3
