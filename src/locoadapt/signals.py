@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -24,9 +25,8 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
 """The signals handled like Ctrl-C."""
 
 _received: list[int] = []
-_settled: list[bool] = [False]
-"""Whether the stop signal was seen to act (the run ended, or :func:`raise_if_lost` raised
-its KeyboardInterrupt again)."""
+_lost: list[int] = []
+"""A stop signal whose KeyboardInterrupt was swallowed (see :func:`raise_if_lost`)."""
 _IGNORED_AT_START = frozenset(s for s in STOP_SIGNALS if s != signal.SIGINT
                               and signal.getsignal(s) is signal.SIG_IGN)
 """Stop signals this process was started with ignored (``nohup``: SIGHUP): they stay
@@ -74,30 +74,46 @@ def install() -> None:
     is ignored, e.g. SIGHUP under ``nohup``, stays ignored). A no-op outside the main
     thread."""
     _received.clear()
-    _settled[0] = False
+    _lost.clear()
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:
         if s not in _IGNORED_AT_START:
             signal.signal(s, _raise)
+    if not getattr(sys.unraisablehook, "_locoadapt", False):
+        sys.unraisablehook = _keep_swallowed_interrupts(sys.unraisablehook)
+
+
+def _keep_swallowed_interrupts(previous: Any) -> Any:
+    """An ``sys.unraisablehook`` that notes a KeyboardInterrupt of a stop signal that Python
+    could not raise (it was raised inside a ``__del__``, a weakref callback or a GC pass,
+    where Python prints "Exception ignored" and goes on) for :func:`raise_if_lost`, and
+    hands every other unraisable exception to ``previous``."""
+    def hook(unraisable: Any) -> None:
+        exc = unraisable.exc_type
+        if exc is not None and issubclass(exc, KeyboardInterrupt) and _received:
+            _lost.append(_received[0])
+            return
+        previous(unraisable)
+
+    hook._locoadapt = True      # type: ignore[attr-defined]
+    return hook
 
 
 def raise_if_lost() -> None:
-    """Raise again, once, the KeyboardInterrupt of a stop signal the run is still running
-    after. A KeyboardInterrupt raised while the main thread was inside a ``__del__``, a
-    weakref callback or a GC pass is printed as "Exception ignored" (or not at all, under a
-    silent ``sys.unraisablehook``) and then forgotten: the run would go on to its end as if
-    Ctrl-C had never been pressed. The simulation's tick calls this, so such a signal stops
-    the run one control tick later. A no-op outside the main thread, and once the run is
-    ending (:func:`ignore_further`)."""
-    if _received and not _settled[0] and threading.current_thread() is threading.main_thread():
-        _settled[0] = True
-        raise KeyboardInterrupt(f"signal {_received[0]}")
+    """Raise again the KeyboardInterrupt of a stop signal that Python swallowed (noted by
+    the hook :func:`install` sets), which would otherwise let the run go on to its end as
+    if Ctrl-C had never been pressed. The simulation's tick calls this: such a signal stops
+    the run one control tick later. A no-op outside the main thread."""
+    if _lost and threading.current_thread() is threading.main_thread():
+        signum = _lost[0]
+        _lost.clear()
+        raise KeyboardInterrupt(f"signal {signum}")
 
 
 def ignore_further() -> None:
     """Ignore the stop signals from now on (the run is ending and says so)."""
-    _settled[0] = True
+    _lost.clear()
     if threading.current_thread() is not threading.main_thread():
         return
     for s in STOP_SIGNALS:

@@ -1,6 +1,6 @@
 """Ctrl-C is never lost: a stop signal whose KeyboardInterrupt was raised inside a
 ``__del__`` (where Python prints "Exception ignored" and carries on) stops the simulation
-at its next control tick, once."""
+at its next control tick, once; one that was raised normally leaves no trace behind."""
 
 from __future__ import annotations
 
@@ -23,23 +23,21 @@ class _SignalledWhileCollected:
 
 
 @pytest.fixture
-def installed():
+def sim():
     saved = {s: signal.getsignal(s) for s in signals.STOP_SIGNALS}
+    hook = sys.unraisablehook
     signals.install()
-    yield
+    yield BatchSimulation(build_model(MJCF_PATH), 1, MORF, SimulationConfig(n_threads=1))
     signals.install()                   # forgets the recorded signal
+    sys.unraisablehook = hook
     for s, handler in saved.items():
         signal.signal(s, handler)
 
 
-def test_a_swallowed_ctrl_c_stops_the_next_tick_once(installed, monkeypatch):
-    swallowed = []
-    monkeypatch.setattr(sys, "unraisablehook", lambda u: swallowed.append(u.exc_type))
-    sim = BatchSimulation(build_model(MJCF_PATH), 1, MORF, SimulationConfig(n_threads=1))
+def test_a_swallowed_ctrl_c_stops_the_next_tick_once(sim):
     hold = np.zeros((1, sim.robot.n_joints))
     sim.step(hold)
     _SignalledWhileCollected()          # collected at once: the interrupt is swallowed
-    assert swallowed == [KeyboardInterrupt]
     assert signals.recorded()
     with pytest.raises(KeyboardInterrupt):
         sim.step(hold)
@@ -47,8 +45,10 @@ def test_a_swallowed_ctrl_c_stops_the_next_tick_once(installed, monkeypatch):
     assert sim.tick == 2
 
 
-def test_no_signal_no_raise(installed):
-    sim = BatchSimulation(build_model(MJCF_PATH), 1, MORF, SimulationConfig(n_threads=1))
+def test_a_ctrl_c_raised_normally_leaves_no_trace(sim):
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+    assert signals.recorded()
     for _ in range(3):
         sim.step(np.zeros((1, sim.robot.n_joints)))
     assert sim.tick == 3
