@@ -187,3 +187,19 @@ def test_sigterm_is_held_back_while_outputs_are_written(tmp_path):
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGHUP, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def test_an_interrupted_in_process_command_gives_the_callers_handlers_back(monkeypatch):
+    """``main()`` called in-process (a test, a notebook) and stopped by Ctrl-C ignores
+    further signals while it ends, then puts the caller's handlers back: a caller left
+    ignoring SIGTERM and SIGHUP would pass that on to every process it starts."""
+    import locoadapt.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    monkeypatch.setattr(cli, "_check_input_files", interrupted)
+    assert cli.main(["evaluate", "walk"]) == 130
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert signal.SIG_IGN not in before.values()

@@ -34,8 +34,11 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"},
        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
        "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
-FAILSAFE_S = 120.0
-"""Waiting for a run to start or to end longer than this is a failure (idle: a few s)."""
+FAILSAFE_S = 600.0
+"""Waiting for a run to start or to end longer than this is a failure. A failsafe only:
+idle, each run is ready within a few seconds and exits within a second of its signal;
+far above that so that a machine several times slower still passes. When it fires, that
+case fails saying what it waited for; the other cases still run."""
 
 
 @dataclass(frozen=True)
@@ -136,34 +139,41 @@ def _signal_run(case: tuple[str, str], work: Path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     seen: list[int] = []
+    waited, running, stdout, stderr, left = None, False, "", "", []
     try:
         deadline = time.monotonic() + FAILSAFE_S
         while proc.poll() is None and not _ready(run, proc, w):
             if time.monotonic() > deadline:
-                raise AssertionError(f"{name} did not start within {FAILSAFE_S} s")
+                waited = f"{name} did not start within {FAILSAFE_S:.0f} s"
+                break
             time.sleep(0.05)
-        running = proc.poll() is None
-        seen = _descendants(proc.pid)
-        if running:
-            os.kill(proc.pid, getattr(signal, sig))      # the main process alone
-        stdout, stderr = proc.communicate(timeout=FAILSAFE_S)   # all holders closed it
-        gone_by = time.monotonic() + 30
-        while any(_alive(p) for p in seen) and time.monotonic() < gone_by:
-            time.sleep(0.05)
-        left = [p for p in seen if _alive(p)]
+        if waited is None:
+            running = proc.poll() is None
+            seen = _descendants(proc.pid)
+            if running:
+                os.kill(proc.pid, getattr(signal, sig))      # the main process alone
+            try:
+                stdout, stderr = proc.communicate(timeout=FAILSAFE_S)   # all holders closed
+            except subprocess.TimeoutExpired:
+                waited = f"{name} did not end within {FAILSAFE_S:.0f} s of {sig}"
+            gone_by = time.monotonic() + 30
+            while any(_alive(p) for p in seen) and time.monotonic() < gone_by:
+                time.sleep(0.05)
+            left = [p for p in seen if _alive(p)]
     finally:                                # never leave a process behind (a failed test)
         for p in seen + ([proc.pid] if proc.poll() is None else []):
             if _alive(p):
                 os.kill(p, signal.SIGKILL)
         if proc.returncode is None:
-            proc.communicate()
-    return case, (running, proc.returncode, stdout, stderr, w, seen, left)
+            out, err = proc.communicate()
+            stdout, stderr = stdout or out, stderr or err
+    return case, (waited, running, proc.returncode, stdout, stderr, w, seen, left)
 
 
 @pytest.fixture(scope="module")
 def signalled(tmp_path_factory):
     work = tmp_path_factory.mktemp("signals")
-    with ThreadPoolExecutor(max_workers=4) as pool:
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:   # a run per core
         return dict(pool.map(lambda c: _signal_run(c, work), CASES))
 
 
@@ -184,7 +194,8 @@ def _left_overs(w: Path) -> list[str]:
                          ids=[f"{r}-{s}" for r, s in CASES if s != "SIGKILL"])
 def test_signal(case, signalled):
     name, sig = case
-    running, code, stdout, stderr, w, seen, left = signalled[case]
+    waited, running, code, stdout, stderr, w, seen, left = signalled[case]
+    assert waited is None, f"{waited}; its stderr ended with: {stderr[-600:]!r}"
     run = RUNS[name]
     assert running, f"it ended before the signal: {code} {stderr[-300:]}"
     err = stderr.strip()
@@ -208,7 +219,8 @@ def test_signal(case, signalled):
 def test_sweep_workers_die_with_a_killed_parent(signalled):
     """SIGKILL runs no cleanup in the main process: the workers end by the parent-death
     signal the kernel sends them, and so stdout closes (``| tee`` ends)."""
-    running, code, stdout, stderr, w, seen, left = signalled[("sweep", "SIGKILL")]
+    waited, running, code, stdout, stderr, w, seen, left = signalled[("sweep", "SIGKILL")]
+    assert waited is None, f"{waited}; its stderr ended with: {stderr[-600:]!r}"
     assert running and code == -signal.SIGKILL
     assert len(seen) >= 2
     assert not left, f"processes left alive after the parent's SIGKILL: {left}"

@@ -379,6 +379,11 @@ def build_parser() -> argparse.ArgumentParser:
     cf.add_argument("--dil-trials", type=_non_negative_int, default=2,
                     help="DIL trials for its settled frequency (0: none)")
     cf.add_argument("--dil-seconds", type=_positive_float, default=150.0)
+    cf.add_argument("--course-trials", type=_non_negative_int, default=0,
+                    help="also the whole course: trials per controller at 0.3, 0.6, 0.9, "
+                    "1.2, 1.6 Hz and the DIL (0: none; a 0.30 Hz trial is 900 s walked)")
+    cf.add_argument("--course-frequencies", type=_frequency_list, default=None,
+                    help="comma-separated (Hz) for --course-trials")
     cf.add_argument("--seed", type=_non_negative_int, default=0)
     cf.add_argument("--threads", type=_non_negative_int, default=0)
     cf.add_argument("--weights", type=str, default=None)
@@ -491,11 +496,25 @@ def _hw_error(text: str) -> tuple[int, str, float]:
                                          ) from None
 
 
+_IN_ENTRY: list[bool] = []
+"""Set by :func:`entry`: the process ends with this command (its stop signals stay
+ignored to the end); otherwise :func:`main` puts its caller's handlers back."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command. Exit status: 0 done, 1 the run itself failed (e.g. every trial
     went unstable) or an output could not be written (a full disk: one line), 2 bad input
     (one line on stderr), 128 + the signal's number when stopped by Ctrl-C (130), SIGTERM
-    (143) or SIGHUP (129): one line on stderr saying what was kept."""
+    (143) or SIGHUP (129): one line on stderr saying what was kept. Called in-process
+    (a test, a notebook), it returns with the caller's signal handlers in place."""
+    saved = {} if _IN_ENTRY else signals.handlers()
+    try:
+        return _main(argv)
+    finally:
+        signals.restore(saved)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         signals.install()       # the hold from the module's first line ends here
         if _EARLY_INTERRUPTS:
@@ -589,6 +608,7 @@ def entry() -> None:
     KeyboardInterrupt passed through a C extension that leaves CPython's "unhandled
     KeyboardInterrupt" mark (which would make the interpreter kill itself with SIGINT at
     exit, status -2): the exit handlers run and the streams are flushed first."""
+    _IN_ENTRY.append(True)
     try:
         code = main()
     except SystemExit as exc:           # argparse's --help and --version
@@ -1312,10 +1332,14 @@ def _cot_frequency(args: argparse.Namespace) -> int:
         raise UserError("--dil-seconds: expected more than 30 (the settled window)")
     weights = _weights(args.weights)
     kw = {} if args.frequencies is None else {"frequencies_hz": args.frequencies}
+    if args.course_frequencies is not None:
+        if not args.course_trials:
+            raise UserError("--course-frequencies: only with --course-trials N")
+        kw["course_frequencies_hz"] = tuple(args.course_frequencies)
     cfg = cot_frequency.CotFrequencyConfig(
         rollouts=args.rollouts, seconds=args.seconds, dil_trials=args.dil_trials,
         dil_seconds=args.dil_seconds, seed=args.seed, threads=args.threads,
-        physics_timestep_s=args.physics_timestep, **kw)
+        physics_timestep_s=args.physics_timestep, course_trials=args.course_trials, **kw)
     with _locked(out):
         result = cot_frequency.run(cfg, weights)
         cot_frequency.write(out, result)

@@ -111,6 +111,25 @@ def raise_if_lost() -> None:
         raise KeyboardInterrupt(f"signal {signum}")
 
 
+def handlers() -> dict[int, Any]:
+    """The current handlers of the stop signals (for :func:`restore`); empty outside the
+    main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.getsignal(s) for s in STOP_SIGNALS}
+
+
+def restore(saved: dict[int, Any]) -> None:
+    """Put back the handlers :func:`handlers` returned: a command run in-process (a test,
+    a notebook) must not leave its caller ignoring Ctrl-C, nor the caller's children,
+    which inherit ignored signals."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for s, handler in saved.items():
+        if handler is not None:
+            signal.signal(s, handler)
+
+
 def ignore_further() -> None:
     """Ignore the stop signals from now on (the run is ending and says so)."""
     _lost.clear()
