@@ -44,6 +44,15 @@ def test_evaluate_runs_at_the_given_timestep(tmp_path, capsys):
     rep = json.loads((out / "evaluation.json").read_text())
     assert rep["physics_timestep_s"] == pytest.approx(1 / 240)
     assert rep["with"]["slip_distance_m"]["mean"] is not None
+    assert f"outputs in {out}" in capsys.readouterr().out
+
+
+def test_evaluate_without_out_says_nothing_was_saved(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", "walk", "--rollouts", "1", "--threads", "1",
+                 "--physics-timestep", "1/240"]) == 0
+    assert "nothing was saved: --out DIR keeps evaluation.json" in capsys.readouterr().out
+    assert not list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("argv, needle", [

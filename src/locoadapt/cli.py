@@ -926,6 +926,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     with _locked(out):
         rep = evaluate(cfg, weights, out)
     _print_eval(Console(), rep)
+    if out is None:
+        print("nothing was saved: --out DIR keeps evaluation.json, the figures and the "
+              "replay (recording.npz, replay.html)")
+    else:
+        print(f"outputs in {out}")
     return _warn_unstable_rollouts(rep)
 
 

@@ -273,7 +273,8 @@ def test_ray_option_without_ray_installed_is_one_line(tmp_path):
                           env={**os.environ, "PYTHONPATH": str(SRC)}, timeout=120)
     assert proc.returncode == 22, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 2 and all("Ray is not installed" in ln and "locoadapt[ray]" in ln
+    assert len(lines) == 2 and all("Ray is not installed" in ln and "install -e" in ln
+                                   and f"{SRC.parent}[ray]" in ln
                                    for ln in lines), proc.stderr
 
 

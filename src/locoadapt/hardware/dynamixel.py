@@ -70,7 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locoadapt.errors import UserError
+from locoadapt.errors import UserError, install_hint
 from locoadapt.hardware import control_table as ct
 from locoadapt.hardware.calibration import Calibration, CommandLimiter, JointLimits
 from locoadapt.hardware.plant import (
@@ -107,8 +107,8 @@ class BusFault(HardwareFault):
 def require_sdk():
     """The ``dynamixel_sdk`` module, or a UserError telling how to install it."""
     if sdk is None:
-        raise UserError("the Dynamixel back end needs dynamixel-sdk: "
-                        "pip install 'locoadapt[hardware]'")
+        raise UserError("the Dynamixel back end needs dynamixel-sdk: install the extra "
+                        f"with {install_hint('hardware')}")
     return sdk
 
 

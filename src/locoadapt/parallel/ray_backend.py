@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from locoadapt.errors import UserError
+from locoadapt.errors import UserError, install_hint
 from locoadapt.learn.rollout import MujocoBatchEngine, RolloutResult
 from locoadapt.parallel import MAX_ATTEMPTS, Outcome
 from locoadapt.parallel.worker import ChunkResult, EngineSpec, Worker
@@ -55,7 +55,7 @@ def import_ray() -> Any:
         import ray
     except ImportError:
         raise UserError("--ray: Ray is not installed; install the extra with "
-                        "pip install 'locoadapt[ray]'") from None
+                        f"{install_hint('ray')}") from None
     return ray
 
 

@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 
 from locoadapt import signals
-from locoadapt.errors import OutputError, UserError, output_error
+from locoadapt.errors import OutputError, UserError, install_hint, output_error
 from locoadapt.io import atomic_path
 
 if TYPE_CHECKING:
@@ -50,8 +50,9 @@ CAMERA_AZIMUTH_DEG = 135.0
 """Tracking camera: behind-left of the robot, which walks along +x."""
 
 _GL_HINT = (
-    "set MUJOCO_GL=egl (or MUJOCO_GL=osmesa for software rendering) before starting Python, "
-    "and install the EGL / Mesa libraries (e.g. apt-get install libegl1 libgl1-mesa-dri)"
+    "install EGL or OSMesa (apt-get install libegl1 libgl1-mesa-dri, or libosmesa6): with "
+    "MUJOCO_GL unset and no display locoadapt picks EGL, else OSMesa; or set MUJOCO_GL=egl "
+    "/ osmesa before starting Python"
 )
 
 
@@ -85,12 +86,17 @@ def make_renderer(
         model = copy.copy(model)
         model.vis.global_.offwidth = max(width, vis.offwidth)
         model.vis.global_.offheight = max(height, vis.offheight)
+    backend = os.environ.get("MUJOCO_GL") or "unset"
+    # a GL back end that failed once is not tried again: a second attempt after a failed
+    # GLFW initialisation aborts the process ("recursive initialization", exit 134)
+    if not rendering_available():
+        raise UserError(f"cannot render (no OpenGL context, MUJOCO_GL={backend}); {_GL_HINT}")
     try:
         with warnings.catch_warnings():     # glfw warns (stderr) before failing
             warnings.simplefilter("ignore")
             return mujoco.Renderer(model, height=height, width=width)
     except Exception as err:  # the GL back ends raise various types
-        backend = os.environ.get("MUJOCO_GL") or "unset"
+        _RENDERING[:] = [False]
         raise UserError(
             f"cannot render (no OpenGL context, MUJOCO_GL={backend}: {err}); {_GL_HINT}"
         ) from None
@@ -139,8 +145,8 @@ def _imageio() -> Any:
         import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary for MP4)
     except ImportError:
         raise UserError(
-            "writing MP4 video needs imageio and imageio-ffmpeg: "
-            "install locoadapt[video] (pip install 'locoadapt[video]')"
+            "writing MP4 video needs imageio and imageio-ffmpeg: install the extra "
+            f"with {install_hint('video')}"
         ) from None
     return imageio
 
