@@ -207,7 +207,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="width of the steps across the path (m; the default layout's 1.6)")
     co.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
-    co.add_argument("--out", type=_dir_path, default=Path("runs/course"))
+    co.add_argument("--out", type=_dir_path, default=None,
+                    help="default runs/course-CONTROLLER (runs/course-dil, "
+                    "runs/course-1p60hz): runs of different controllers never share one")
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
     co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
@@ -986,6 +988,9 @@ def _course(args: argparse.Namespace) -> int:
     if args.beta_rule != "fixed" and args.controller != "dil":
         raise UserError(f"--beta-rule {args.beta_rule}: only with --controller dil (the "
                         f"{args.controller} controller does not use beta)")
+    if args.out is None and args.write_layout is None:
+        spec = COURSE_CONTROLLERS[args.controller](args.frequency)
+        args.out = Path("runs") / f"course-{spec.slug}"
     if args.write_layout is not None:
         if args.video is not None:
             raise UserError("--video: --write-layout only writes the layout and runs nothing")

@@ -77,8 +77,13 @@ def test_course_command_outputs(tmp_path, capsys):
     layout = tmp_path / "short.json"
     layout.write_text(json.dumps(straight(length_m=3.0, slow_from_m=1.0, seconds=8.0).to_json()))
     out = tmp_path / "course"
+    out.mkdir()
+    (out / "fig3_1p60hz.png").write_bytes(b"an earlier run's controller")
+    (out / "notes.txt").write_text("the user's own file")
     assert main(["course", "--trials", "2", "--layout", str(layout), "--out", str(out),
                  "--threads", "1"]) == 0
+    assert not (out / "fig3_1p60hz.png").exists()       # no mix of two runs' figures
+    assert (out / "notes.txt").exists()
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["DIL"]["course"]) >= {
         "cost_of_transport", "cost_of_transport_electrical", "tracking_error",

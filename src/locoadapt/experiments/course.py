@@ -473,12 +473,17 @@ def _write_outputs(out: Path, runs: Mapping[str, CourseRun], layout: CourseLayou
                              f"{x:.3f}", f"{y:.3f}", f"{mp:.2f}"]
                             for ts, fr, te, fe, sec, x, y, mp in cols)
     save_json_atomic(out / "layout.json", layout.to_json())
+    figures = set()
     for label, run in runs.items():
         slug = run.config.controller.slug
         with atomic_path(out / f"fig3_{slug}.png") as tmp:
             frequency_error_figure(tmp, run, layout, label)
         with atomic_path(out / f"fig3_{slug}_by_position.png") as tmp:
             frequency_by_progress_figure(tmp, run, layout, label)
+        figures |= {f"fig3_{slug}.png", f"fig3_{slug}_by_position.png"}
+    for old in out.glob("fig3_*.png"):     # an earlier run's controller, into this folder:
+        if old.name not in figures:         # its figures would mix with this run's
+            old.unlink(missing_ok=True)
     from locoadapt.replay import write_course_replay
 
     write_course_replay(out, runs, layout)

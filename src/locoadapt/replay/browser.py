@@ -4,7 +4,7 @@ a screenshot. Debian's ``chromium`` and ``chromium-driver`` are installed when m
 
 The replay tests use it, and so does the measurement of a page's load::
 
-    python -m locoadapt.replay.browser runs/course/replay.html
+    python -m locoadapt.replay.browser runs/course-dil/replay.html
 
 prints the file size and the time to the first frame (ms after navigation start, the page's
 ``performance.now()`` when its first 3D frame is drawn) and to the end of decoding (three.js
