@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import threading
 from importlib import metadata
 from pathlib import Path
 
@@ -42,6 +43,25 @@ def version_lines() -> list[str]:
                  "versions: as in requirements/lock.txt" if locked else
                  "requirements/lock.txt not found")
     return lines
+
+
+def pytest_configure(config) -> None:
+    """Default dispositions of the stop signals in this process (the controller and each
+    xdist worker), so that the processes the tests start inherit them: the tests send
+    SIGINT, SIGTERM and SIGHUP to commands and check what they do. A suite started as a
+    background job of a script (``make test &``: the shell ignores SIGINT there) or under
+    ``nohup`` (SIGHUP) would otherwise pass those signals on ignored: the signalled runs
+    went on to their failsafe timeouts (measured: ``test_signals_turn_torque_off[SIGINT]``
+    never stopped). This is the tests' own set-up; the commands themselves keep honouring
+    a signal ignored at their start (``nohup locoadapt ...``)."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)):
+        if sig is not None and signal.getsignal(sig) is signal.SIG_IGN:
+            signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT
+                          else signal.SIG_DFL)
 
 
 def pytest_sessionstart(session) -> None:
