@@ -142,50 +142,47 @@ def realtime():
     # 34 ms timeout; 0.5 ms hands the GIL over ten times sooner
     interval = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
+    # no garbage collection while a bus runs (a precaution, not a measured cause): a pass
+    # over the heap of a test process that has run many tests holds the GIL, and neither
+    # the emulated servos nor the host's loop run meanwhile; the heap so far is frozen
+    # (never scanned again) and the collector is off for the module (a fresh
+    # `locoadapt run` has a small heap; the plant holds after 3 missed ticks)
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    enabled = gc.isenabled()
+    gc.disable()
     yield raised
+    if enabled:
+        gc.enable()
+    gc.unfreeze()
     sys.setswitchinterval(interval)
     if raised:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
-FAVOURED_NICE = -10
-"""Nice value of the Ray tests' runtime (tests/parallel): driver, GCS, raylet and (with
-``RAY_worker_niceness=0``, see :func:`ray_runtime_env`) the worker actors. Ray starts its
-workers 15 nice levels below the raylet by default, so on a busy machine the actors that
-run the rollouts get almost no CPU: in the whole suite with two CPU burners, the learn
-command with Ray took 122 s against under 9 s idle, and the Ray group set the suite's
-length. Measured on this 2-core machine, ``pytest tests/parallel`` alone beside four
-``python3 -c "while True: pass"`` (``LOCOADAPT_TEST_NO_FAVOUR=1`` leaves the nice value
-alone, ``RAY_worker_niceness=15`` is Ray's default): at the defaults (nice 0, actors at 15) not done
-after 320 s, with two failures; nice -10 (actors at 5) 104 s; actors at 0 79 s; nice -10
-with actors at -10 43 s. The real-time bus tests (:func:`realtime`) still come first."""
-
-
-@pytest.fixture(scope="module")
-def favoured():
-    """Nice :data:`FAVOURED_NICE` for this thread for a module; processes started meanwhile
-    (Ray's runtime) inherit it. Where that is not permitted (not root, no CAP_SYS_NICE) the
-    tests run at the normal priority; yields whether it worked."""
-    raised = False
-    if not os.environ.get("LOCOADAPT_TEST_NO_FAVOUR"):    # set: measure without it
-        try:
-            before = os.getpriority(os.PRIO_PROCESS, 0)
-            os.setpriority(os.PRIO_PROCESS, 0, FAVOURED_NICE)
-            raised = True
-        except (AttributeError, OSError):
-            pass
-    yield raised
-    if raised:
-        os.setpriority(os.PRIO_PROCESS, 0, before)
+RAY_WORKER_NICENESS = "0"
+"""Ray starts its worker actors 15 nice levels below the raylet by default
+(``RAY_worker_niceness``), so on a busy machine the actors that run the tests' rollouts
+get almost no CPU: in the whole suite with two CPU burners, the learn command with Ray
+took 122 s against under 9 s idle, and the Ray group set the suite's length. Measured on
+this 2-core machine, ``pytest tests/parallel`` alone beside four ``python3 -c "while True:
+pass"``: at Ray's default not done after 320 s (two failures); actors at nice 0 79 s;
+the whole runtime at nice -10 43 s. Nice -10 was tried in the suite and dropped: the
+real-time bus tests then missed replies (no status packet for 3 ticks) in 3 of 6 fresh
+runs, idle ones too. The likely path: the pseudo-terminal's data moves through kernel
+worker threads at nice 0, which a nice -10 runtime starves, whatever the tests' own
+SCHED_RR priority."""
 
 
 @pytest.fixture(scope="module")
 def ray_runtime_env():
-    """``RAY_worker_niceness=0`` for a module (unless already set): the Ray runtime started
-    meanwhile runs its worker actors at its own priority (:data:`FAVOURED_NICE`), not 15
-    levels below it."""
+    """``RAY_worker_niceness`` = :data:`RAY_WORKER_NICENESS` for a module (unless already
+    set): the Ray runtime started meanwhile runs its worker actors at its own priority,
+    not 15 levels below it."""
     old = os.environ.get("RAY_worker_niceness")
-    os.environ.setdefault("RAY_worker_niceness", "0")
+    os.environ.setdefault("RAY_worker_niceness", RAY_WORKER_NICENESS)
     yield os.environ["RAY_worker_niceness"]
     if old is None:
         os.environ.pop("RAY_worker_niceness", None)

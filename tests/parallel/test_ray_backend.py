@@ -22,9 +22,9 @@ _SHARED: dict[str, RayBackend] = {}
 
 
 @pytest.fixture(scope="module")
-def runtime(favoured, ray_runtime_env):
-    """One Ray runtime for the module, its actors included at the favoured priority
-    (tests/conftest.py)."""
+def runtime(ray_runtime_env):
+    """One Ray runtime for the module, its worker actors at the runtime's own priority
+    (tests/conftest.py, ``ray_runtime_env``)."""
     ray.init(num_cpus=2, log_to_driver=False)
     yield
     if "backend" in _SHARED:

@@ -164,8 +164,12 @@ def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, rea
     from locoadapt.replay.recording import Recording, from_run_log
     from locoadapt.replay.scene import root_qpos0
 
-    scale = 1.0     # real time: 2 s ramp + 2 s walk + 2.5 s sit (at 2x a busy machine let the
-    #                 emulated body lag: it once walked 4.6 mm in the 2 s)
+    # half speed: 2 s ramp + 2 s walk + 2.5 s sit of robot time in 13 s. The emulator's
+    # MuJoCo body and the host's bus loop share this interpreter; at 2x a busy machine let
+    # the emulated body lag (it once walked 4.6 mm in the 2 s), and at 1x with two CPU
+    # burners the host once missed enough replies to hold (L6 of the issue-15 runs). The
+    # test is about the pose file and the replay, not about bus timing (tests/hardware).
+    scale = 0.5
     pose_file = tmp_path / "pose.bin"
     emu = BusEmulator(EmulatorConfig(mode="mujoco", time_scale=scale,
                                      pose_file=str(pose_file))).start()
