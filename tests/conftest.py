@@ -78,12 +78,17 @@ def pytest_sessionstart(session) -> None:
 # machine) and the replay tests (one course run, one Chromium). The tests that talk to an
 # emulated bus in real time (those using the ``realtime`` fixture below) are one group, so
 # that two of them never share the cores: they mostly wait on the wall clock, and the
-# Makefile starts one worker more than there are cores for them.
+# Makefile starts one worker more than there are cores for them. The Ray tests run in that
+# group too, after the bus tests and never beside them: with Ray's actors at nice 0 or -10
+# (see RAY_WORKER_NICENESS) free to run beside them, the bus tests missed replies in 4 of
+# 12 fresh runs, idle ones included; at the last session's final commit (actors at Ray's
+# nice 15) in none of 4. Not proven to be the cause: the next runs will say.
 SHARED_GROUPS = ("parallel", "replay")
 REALTIME_GROUP = "realtime"
+WITH_REALTIME = ("parallel",)
 
 FIRST = (REALTIME_GROUP, "test_bad_invocations.py", "experiments/test_reproduce_quick.py",
-         "parallel", "test_full_disk.py", "learn/test_learning.py", "test_signals.py",
+         "test_full_disk.py", "learn/test_learning.py", "test_signals.py",
          "test_interrupts.py")
 """Groups that take longest (measured with `pytest --durations=0`), scheduled first so a
 long one does not start last and run alone at the end."""
@@ -94,6 +99,8 @@ def _group(item) -> str:
         return REALTIME_GROUP
     rel = item.path.relative_to(Path(__file__).parent).as_posix()
     top = rel.split("/", 1)[0]
+    if top in WITH_REALTIME:
+        return REALTIME_GROUP
     return top if top in SHARED_GROUPS else rel
 
 
