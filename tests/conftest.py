@@ -82,7 +82,8 @@ def pytest_sessionstart(session) -> None:
 # group too, after the bus tests and never beside them: with Ray's actors at nice 0 or -10
 # (see RAY_WORKER_NICENESS) free to run beside them, the bus tests missed replies in 4 of
 # 12 fresh runs, idle ones included; at the last session's final commit (actors at Ray's
-# nice 15) in none of 4. Not proven to be the cause: the next runs will say.
+# nice 15) in none of 4. Ray is not the whole cause: with this grouping a bus test still
+# failed in 2 of 3 runs (a read with a stray reply once idle, skipped ticks once loaded).
 SHARED_GROUPS = ("parallel", "replay")
 REALTIME_GROUP = "realtime"
 WITH_REALTIME = ("parallel",)
