@@ -61,6 +61,8 @@ def test_evaluate_without_out_says_nothing_was_saved(tmp_path, capsys, monkeypat
     (["convergence-study", "{out}", "--timesteps", "1/480,1/1000"], "divides the 60 Hz"),
     (["cot-frequency", "{out}", "--dil-seconds", "10"], "more than 30"),
     (["cot-frequency", "{out}", "--frequencies", "0.3,-1"], "positive number"),
+    (["cot-frequency", "{out}", "--course-frequencies", "0.5"], "only with --course-trials"),
+    (["cot-frequency", "{out}", "--course-trials", "-1"], "course-trials"),
     (["servo-delay", "{file}"], "{file}"),
 ])
 def test_bad_study_invocations(argv, needle, tmp_path, capsys):
