@@ -31,17 +31,32 @@ def bus(emulator, raw_sdk_timeouts):
     deadline = time.monotonic() + 60.0      # failsafe: the emulator answers in ms idle
     while ph.ping(port, 1)[1] != sdk.COMM_SUCCESS:     # the bus is up
         assert time.monotonic() < deadline, "the emulator never answered a ping"
+    _drop_late_replies(port)
     yield emulator, port, ph
     port.closePort()
 
 
+LATE_REPLY_WAIT_S = 0.05
+"""How long to let a late reply arrive before the input is dropped."""
+
+
+def _drop_late_replies(port) -> None:
+    """Drop what a timed-out transaction's late reply left in the input. Read as the next
+    transaction's reply, it gave a position of 489554940 (0x1D2E03FC: a ping's status
+    packet, model 1020 and firmware 46) in one fresh run (I16 of the issue-15 runs)."""
+    time.sleep(LATE_REPLY_WAIT_S)
+    port.clearPort()
+
+
 def _txrx(call, *args):
     """An SDK transaction, repeated (up to 5 times) while it fails to communicate, as the
-    plant's reads are: this test checks the values, not that no reply is ever late."""
+    plant's reads are: this test checks the values, not that no reply is ever late. The
+    first argument is the port; a failed try's late reply is dropped before the next."""
     for _ in range(5):
         out = call(*args)
         if out[-2] == sdk.COMM_SUCCESS:
             break
+        _drop_late_replies(args[0])
     return out
 
 
