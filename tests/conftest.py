@@ -170,6 +170,33 @@ def realtime():
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
+BUS_STALL_S = 0.2
+"""Wall-clock time without replies that a test of what a bus run does (not of its timing)
+lets pass before the plant holds: it passes ``max_failed_ticks=stall_ticks(rate)``. The
+plant's default (3 ticks, 50 ms at 60 Hz) is the robot's safety rule; the emulator's
+replies here also cross a pseudo-terminal, whose data the kernel moves in a worker thread
+(``kworker/u*:*-events_unbound``, nice 0) that the tests' ``SCHED_RR`` does not reach.
+Measured in one whole-suite run on the idle 2-core machine (``pytest -n 4``): reads timed
+out three ticks in a row in two tests (stalls of 100-120 ms) while that worker sat
+runnable in every sample of the stall, beside 7-11 other runnable tasks; the same
+60 Hz loop alone beside four CPU hogs had no failed read in 3000 ticks (max 5.5 ms).
+0.2 s stays below the servos' 240 ms bus watchdog. The loop's timing is measured in
+benchmarks/bench_bus.py, not here."""
+
+
+def _stall_ticks(wall_rate_hz: float) -> int:
+    import math
+
+    return max(3, math.ceil(BUS_STALL_S * wall_rate_hz))
+
+
+@pytest.fixture
+def stall_ticks():
+    """``stall_ticks(wall_rate_hz)``: the ``max_failed_ticks`` of :data:`BUS_STALL_S` for a
+    loop of that wall-clock rate (at least the plant's 3)."""
+    return _stall_ticks
+
+
 RAY_WORKER_NICENESS = "0"
 """Ray starts its worker actors 15 nice levels below the raylet by default
 (``RAY_worker_niceness``), so on a busy machine the actors that run the tests' rollouts

@@ -298,6 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--latency-timer-ms", type=_non_negative_float, default=None,
                     help="the USB adapter's latency timer where sysfs has none (default "
                     "16 ms; set it to 1 ms, see README)")
+    rn.add_argument("--max-failed-ticks", type=_positive_int, default=None,
+                    help="consecutive ticks without every servo's reply before the run "
+                    "holds and ends (dynamixel; default 3)")
     rn.add_argument("--no-sit", action="store_true", help="torque off where the legs are "
                     "at the end (legs-in-the-air bench test), instead of sitting down")
     rn.add_argument("--start-pose", choices=["stand", "rest", "any"], default="stand",
@@ -761,7 +764,7 @@ _IGNORED = (
                         "variation", "video", "threads"),
              lambda a, given: a.write_layout is not None,
              "--write-layout only writes the layout and runs nothing"),
-    _Ignored("run", ("port", "calibration", "baud", "latency_timer_ms"),
+    _Ignored("run", ("port", "calibration", "baud", "latency_timer_ms", "max_failed_ticks"),
              lambda a, given: a.backend != "dynamixel",
              "only with --backend dynamixel (the {backend} backend has no bus)"),
     _Ignored("run", ("realtime",), lambda a, given: a.backend != "sim",
@@ -1205,6 +1208,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.backend != "dynamixel":
         for option, value in (("--port", args.port), ("--calibration", args.calibration),
                               ("--latency-timer-ms", args.latency_timer_ms),
+                              ("--max-failed-ticks", args.max_failed_ticks),
                               ("--baud", args.baud),
                               ("--start-pose", None if args.start_pose == "stand" else 1),
                               ("--fix", args.fix or None)):
@@ -1227,7 +1231,7 @@ def _run(args: argparse.Namespace) -> int:
                     calibration=args.calibration, latency_timer_ms=args.latency_timer_ms,
                     realtime=args.realtime, log=args.log, sit=not args.no_sit,
                     start_pose=args.start_pose, fix=args.fix,
-                    body_pose_file=args.body_pose_file)
+                    body_pose_file=args.body_pose_file, max_failed_ticks=args.max_failed_ticks)
     summary = _hardware_fault(lambda: run_robot(cfg, _weights(args.weights)))
     if isinstance(summary, int):
         return summary

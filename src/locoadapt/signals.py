@@ -82,6 +82,33 @@ def install() -> None:
             signal.signal(s, _raise)
     if not getattr(sys.unraisablehook, "_locoadapt", False):
         sys.unraisablehook = _keep_swallowed_interrupts(sys.unraisablehook)
+    _hold_during_extension_init()
+
+
+def _hold_during_extension_init() -> None:
+    """Hold the stop signals back while a compiled extension module initialises (its
+    first import), and raise the KeyboardInterrupt afterwards, at the import.
+
+    Python runs a signal's handler between bytecodes, also in Python code that an
+    extension's initialisation calls, and some extensions swallow what it raises: Cython's
+    memoryview support registers its types with ``collections.abc.Sequence`` inside a
+    bare ``try/except``. Measured: ``evaluate walk --rollouts 400`` given Ctrl-C 0.1-0.15 s
+    after taking its output lock exited 0 after its whole run (3 of 60 tries), the handler
+    having raised inside ``numpy.random._generator``'s initialisation (the first use of
+    ``np.random``). Patches ``importlib.machinery.ExtensionFileLoader`` once."""
+    from importlib.machinery import ExtensionFileLoader
+
+    if getattr(ExtensionFileLoader, "_locoadapt_held", False):
+        return
+    for method in ("create_module", "exec_module"):
+        original = getattr(ExtensionFileLoader, method)
+
+        def held(self, arg, _original=original):
+            with deferred():
+                return _original(self, arg)
+
+        setattr(ExtensionFileLoader, method, held)
+    ExtensionFileLoader._locoadapt_held = True  # type: ignore[attr-defined]
 
 
 def _keep_swallowed_interrupts(previous: Any) -> Any:

@@ -1,6 +1,7 @@
 """Docs that run: every ``locoadapt ...`` command of the README's "Running on the real
 MORF" section and of docs/real_robot.md, executed against the emulator (the port, the
-calibration file and the log path substituted), in the order the docs give them. A new
+calibration file and the log path substituted, and a run's ``--max-failed-ticks`` raised),
+in the order the docs give them. A new
 command in those texts is picked up by the extraction; one that cannot run fails here."""
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def _stand(emu) -> None:
         emu.physics.model.velocity[:] = 0.0
 
 
-def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatch, lines):
+def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatch, lines,
+                                            stall_ticks):
     from locoadapt.hardware.cli import CALIBRATION_SECOND_POSE_RAD
 
     emu = make_emulator()
@@ -92,6 +94,11 @@ def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatc
             continue
         if argv[0] == "run":
             _stand(emu)
+            # a substitution: the emulator's replies cross a pseudo-terminal, which a busy
+            # machine can stall (tests/conftest.py BUS_STALL_S); the docs' commands are
+            # checked for what they do, not for the loop's timing
+            if "dynamixel" in argv:
+                argv += ["--max-failed-ticks", str(stall_ticks(60))]
         if argv[:2] == ["servo", "calibrate"]:
             poses.clear()
         code = main(argv)

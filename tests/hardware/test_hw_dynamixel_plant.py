@@ -48,8 +48,10 @@ def all_torque_off(emu) -> bool:
     return not any(emu.torque_enabled().values())
 
 
-def test_reset_step_close(emulator):
-    plant = make_plant(emulator, control_rate_hz=60.0)
+def test_reset_step_close(emulator, stall_ticks):
+    # the loop's timing (no failed read at 60 Hz) is benchmarks/bench_bus.py's; here a
+    # stall of the pseudo-terminal (tests/conftest.py BUS_STALL_S) must not hold the plant
+    plant = make_plant(emulator, control_rate_hz=60.0, max_failed_ticks=stall_ticks(60))
     with plant:
         obs = plant.reset()
         assert all(emulator.torque_enabled().values())
@@ -58,13 +60,16 @@ def test_reset_step_close(emulator):
         pacer = Pacer(60.0)
         pacer.start()
         peak_vel = peak_tau = 0.0
+        fresh = 0
         for k in range(30):  # 0.5 s in real time
             pacer.wait()
             obs = plant.step((STAND + 0.1 * np.sin(k / 10))[None])
             peak_vel = max(peak_vel, np.abs(obs.joint_vel).max())
             peak_tau = max(peak_tau, np.abs(obs.joint_torque).max())
+            fresh += not obs.status.stale
         s = obs.status
-        assert (s.safe_state, s.stale, s.total_failed_ticks) == (SAFE_OK, False, 0)
+        assert s.safe_state == SAFE_OK and fresh == 30 - s.total_failed_ticks
+        assert fresh >= 30 - stall_ticks(60)
         assert obs.time_s[0] == pytest.approx(30 / 60)
         assert obs.timing.cycle_s > 0 and obs.timing.read_s > 0
         assert peak_vel > 0.1  # moving

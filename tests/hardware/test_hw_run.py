@@ -32,7 +32,7 @@ def test_scan_finds_the_18_servos(emulator, capsys):
     assert "18 servo" in out and out.count("XM430-W350") >= 18
 
 
-def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path):
+def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path, stall_ticks):
     """10 s of the shipped weights at a fixed 0.30 Hz through SDK + servo-model emulator and
     through the servo model directly: the same joint trajectories (measured here: max
     0.03 rad, mean 0.001 rad, from position quantisation and bus timing)."""
@@ -44,7 +44,8 @@ def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path)
     emu = make_emulator(time_scale=1.0)
     bus = run_robot(RunConfig(backend="dynamixel", controller=fixed, port=emu.port,
                               seconds=10, time_scale=1.0, latency_timer_ms=2,
-                              log=tmp_path / "bus.csv"), weights)
+                              log=tmp_path / "bus.csv", max_failed_ticks=stall_ticks(60)),
+                    weights)
     assert set(emu.torque_enabled().values()) == {False}            # torque ends off
     direct = run_robot(RunConfig(backend="servo-model", controller=fixed, seconds=10,
                                  time_scale=1.0, log=tmp_path / "direct.csv"), weights)
@@ -57,10 +58,11 @@ def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path)
     assert {"cmd_lf_tc", "torque_rh_ft", "frequency_hz", "lateness_ms"} <= set(rows[0])
 
 
-def test_dil_adapts_through_the_bus(make_emulator):
+def test_dil_adapts_through_the_bus(make_emulator, stall_ticks):
     emu = make_emulator(time_scale=SCALE)
     out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=10,
-                              time_scale=SCALE, latency_timer_ms=2), load_shipped())
+                              time_scale=SCALE, latency_timer_ms=2,
+                              max_failed_ticks=stall_ticks(60 * SCALE)), load_shipped())
     assert out["frequency_end_hz"] > out["frequency_start_hz"] + 0.1
 
 

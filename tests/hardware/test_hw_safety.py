@@ -84,12 +84,14 @@ def test_sim_backend_limits_the_command_rate(tmp_path):
     assert np.abs(np.diff(cmd, axis=0)).max() == pytest.approx(MAX_STEP)
 
 
-def test_bus_run_limits_every_command_and_ends_in_the_rest_pose(make_emulator, tmp_path):
+def test_bus_run_limits_every_command_and_ends_in_the_rest_pose(make_emulator, tmp_path,
+                                                               stall_ticks):
     emu = make_emulator(time_scale=4.0)
     start = Calibration.default().servo_to_joint_rad(emu.servo_positions_rad())
     out = run_robot(RunConfig(backend="dynamixel", controller=FIXED, port=emu.port,
                               seconds=2, time_scale=4.0, latency_timer_ms=16,
-                              watchdog_s=0.5, log=tmp_path / "log.csv"), load_shipped())
+                              watchdog_s=0.5, log=tmp_path / "log.csv",
+                              max_failed_ticks=stall_ticks(60 * 4.0)), load_shipped())
     rows, cmd, pos = _log(tmp_path / "log.csv")
     _check_rate(cmd, start)
     assert out["sat_down"] is True
@@ -102,13 +104,14 @@ def test_bus_run_limits_every_command_and_ends_in_the_rest_pose(make_emulator, t
 
 
 @pytest.mark.parametrize("sit", [True, False])
-def test_mujoco_body_lands_before_torque_off(make_emulator, until, sit):
+def test_mujoco_body_lands_before_torque_off(make_emulator, until, sit, stall_ticks):
     """MuJoCo mode simulates torque-off (the body falls): with the sit-down the body is
     within 1 cm of its rest height when torque goes off; without it (--no-sit), it drops
     by more than that afterwards (so the check can fail)."""
     emu = make_emulator(mode="mujoco")
     run_robot(RunConfig(backend="dynamixel", controller=FIXED, port=emu.port, seconds=0.5,
-                        latency_timer_ms=16, watchdog_s=1.0, sit=sit), load_shipped())
+                        latency_timer_ms=16, watchdog_s=1.0, sit=sit,
+                        max_failed_ticks=stall_ticks(60)), load_shipped())
     off = [e for e in emu.torque_log() if not e[2]]
     assert len(off) == 18
     t_off, z_off = off[-1][0], off[-1][3]
@@ -375,12 +378,12 @@ def test_wrong_return_delay_time_and_operating_mode_found_and_fixed(make_emulato
     assert emu.read_entry(1, ct.RETURN_DELAY_TIME) == 0
 
 
-def test_run_with_fix_writes_the_settings_and_walks(make_emulator, capsys):
+def test_run_with_fix_writes_the_settings_and_walks(make_emulator, capsys, stall_ticks):
     emu = make_emulator(return_delay_time=250)
     with pytest.raises(UserError, match="return_delay_time"):
         DynamixelPlant(DynamixelConfig(emu.port), log=lambda line: None).reset()
     cfg = RunConfig(backend="dynamixel", controller=FIXED, port=emu.port, seconds=0.5,
-                    latency_timer_ms=16, fix=True)
+                    latency_timer_ms=16, fix=True, max_failed_ticks=stall_ticks(60))
     assert run_robot(cfg, load_shipped())["safe_state"] == "ok"
     assert "return_delay_time is 250 (500 us per reply), expected 0: fixed" in \
         capsys.readouterr().err

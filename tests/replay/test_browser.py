@@ -152,7 +152,8 @@ def test_screenshot_is_not_blank(page, tmp_path):
         shutil.copy(shot, DOCS_SCREENSHOT)
 
 
-def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, realtime):
+def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, realtime,
+                                                           stall_ticks):
     """A ``run --backend dynamixel`` log through the emulator's mujoco mode carries the
     simulated body's pose (from the emulator's pose file) and replays with a moving body,
     the page's base within 1 mm of the log."""
@@ -177,7 +178,8 @@ def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, rea
         out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=2,
                                   controller=ControllerSpec(adaptive=False, frequency_hz=1.0),
                                   time_scale=scale, latency_timer_ms=16, watchdog_s=1.0,
-                                  body_pose_file=pose_file, log=tmp_path / "bus.csv"),
+                                  body_pose_file=pose_file, log=tmp_path / "bus.csv",
+                                  max_failed_ticks=stall_ticks(60 * scale)),
                         load_shipped())
         body = emu.body_log()
     finally:

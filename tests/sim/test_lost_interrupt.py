@@ -52,3 +52,33 @@ def test_a_ctrl_c_raised_normally_leaves_no_trace(sim):
     for _ in range(3):
         sim.step(np.zeros((1, sim.robot.n_joints)))
     assert sim.tick == 3
+
+
+SIGNAL_IN_AN_EXTENSIONS_INIT = r"""
+import abc, os, signal, sys
+from locoadapt import signals
+signals.install()
+register = abc.ABCMeta.register
+def signalled(cls, sub):          # Ctrl-C arrives while the extension registers its types
+    if getattr(sub, "__name__", "") == "_memoryviewslice":
+        os.kill(os.getpid(), signal.SIGINT)
+    return register(cls, sub)
+abc.ABCMeta.register = signalled
+try:
+    import numpy.random._generator  # noqa: F401  (Cython: a bare try/except around it)
+except KeyboardInterrupt:
+    sys.exit(130)
+sys.exit(0)
+"""
+
+
+def test_a_ctrl_c_during_an_extensions_first_import_is_raised_at_the_import():
+    """Cython's memoryview code registers its types with ``collections.abc`` inside a bare
+    ``try/except``, swallowing a KeyboardInterrupt raised there (an ``evaluate`` given
+    Ctrl-C during its first ``np.random`` call ran to its end): the signal is held while
+    an extension initialises and raised at the import (exit 0 here means it was lost)."""
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-c", SIGNAL_IN_AN_EXTENSIONS_INIT],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, (proc.returncode, proc.stderr[-500:])

@@ -88,6 +88,9 @@ class RunConfig:
         start_pose: one of :data:`START_POSES` (``dynamixel``).
         fix: write the right values where a preflight check fails (``dynamixel``).
         watchdog_s: the servos' Bus Watchdog (s of robot time; ``dynamixel``).
+        max_failed_ticks: consecutive ticks whose read failed before the run holds
+            (``dynamixel``; None: :class:`~locoadapt.hardware.dynamixel.DynamixelConfig`'s
+            default).
         guardian: start the guardian process, which turns torque off if this one dies
             (``dynamixel``; :mod:`~locoadapt.hardware.guardian`).
         log: per-tick CSV log (None: no log).
@@ -109,6 +112,7 @@ class RunConfig:
     start_pose: str = "stand"
     fix: bool = False
     watchdog_s: float = WATCHDOG_S
+    max_failed_ticks: int | None = None
     guardian: bool = True
     log: Path | None = None
     body_pose_file: Path | None = None
@@ -156,7 +160,9 @@ def _plant(cfg: RunConfig, robot, on_tick):
             latency_timer_ms=_latency_timer_ms(cfg),
             expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix,
             watchdog_s=cfg.watchdog_s * cfg.time_scale,  # the servos' (emulated) time
-            guardian=cfg.guardian),
+            guardian=cfg.guardian,
+            **({} if cfg.max_failed_ticks is None
+               else {"max_failed_ticks": cfg.max_failed_ticks})),
             calibration=calibration)
     return HardwarePlant(plant, robot, Pacer(wall_rate), ramp_s=cfg.ramp_s, sit=cfg.sit,
                          on_tick=on_tick)
