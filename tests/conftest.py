@@ -53,7 +53,11 @@ def pytest_configure(config) -> None:
     ``nohup`` (SIGHUP) would otherwise pass those signals on ignored: the signalled runs
     went on to their failsafe timeouts (measured: ``test_signals_turn_torque_off[SIGINT]``
     never stopped). This is the tests' own set-up; the commands themselves keep honouring
-    a signal ignored at their start (``nohup locoadapt ...``)."""
+    a signal ignored at their start (``nohup locoadapt ...``). Also registers the
+    ``xdist_group`` mark where pytest-xdist is not loaded (``-p no:xdist``)."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        config.addinivalue_line("markers", "xdist_group(name): the xdist group (unused "
+                                "without pytest-xdist)")
     import signal
 
     if threading.current_thread() is not threading.main_thread():

@@ -20,6 +20,31 @@ def _live(d) -> np.ndarray:
     return np.arange(t_len)[None, :] < np.asarray(d.end_tick)[:, None]
 
 
+LABEL_ROWS = 3
+"""Rows of section labels along a figure's top (see :func:`label_sections`)."""
+LABEL_MIN_GAP = 0.025
+"""Least distance between two labels in one row, as a fraction of the x span (a rotated
+7 pt label is about 2% of an 8-inch figure wide)."""
+
+
+def label_sections(ax, xs, names, span: float) -> list[int]:
+    """Write ``names`` (rotated) at the data positions ``xs`` along the top of ``ax``. A label
+    closer than :data:`LABEL_MIN_GAP` of ``span`` to the previous one of its row moves down
+    to the next free row (:data:`LABEL_ROWS`; the least crowded one if none is free), so
+    that short sections (turns, steps) do not print over each other. Returns the rows."""
+    gap = LABEL_MIN_GAP * span
+    last = [-np.inf] * LABEL_ROWS
+    rows = []
+    for x, name in zip(xs, names, strict=True):
+        row = next((r for r in range(LABEL_ROWS) if x - last[r] >= gap),
+                   int(np.argmin(last)))
+        last[row] = x
+        rows.append(row)
+        ax.text(x, 1.0 - row / LABEL_ROWS, name, transform=ax.get_xaxis_transform(),
+                fontsize=7, va="top", rotation=90)
+    return rows
+
+
 def frequency_error_figure(path: Path, d, layout, label: str) -> Path:
     """Mean +- std over trials of the DIL's filtered error and of the CPG frequency, over
     time, with the course sections (of trial 0) shaded. ``d``: a course run (recorded
@@ -39,13 +64,15 @@ def frequency_error_figure(path: Path, d, layout, label: str) -> Path:
         ax.grid(alpha=0.3)
     sec = d["section"][0]
     colors = plt.cm.Pastel1(np.linspace(0, 1, len(layout.sections)))
+    starts, names = [], []
     for i, z in enumerate(layout.sections):
         idx = np.flatnonzero(sec == i)
         if idx.size:
             for ax in axes:
                 ax.axvspan(t[idx[0]], t[idx[-1]], color=colors[i], alpha=0.5, lw=0)
-            axes[1].text(t[idx[0]], axes[1].get_ylim()[1], z.name, fontsize=7, va="top",
-                         rotation=90)
+            starts.append(t[idx[0]])
+            names.append(z.name)
+    label_sections(axes[1], starts, names, float(t[-1] - t[0]) or 1.0)
     axes[0].axhline(0.02, color="k", lw=0.8, ls="--")
     axes[0].text(t[0], 0.0205, "beta", fontsize=7)
     axes[0].set_title(f"Course, {label}: {live.shape[0]} trial(s), mean +- std until each "
@@ -97,13 +124,15 @@ def frequency_by_progress_figure(path: Path, d, layout, label: str,
             m, s = np.nanmean(prof, axis=0), np.nanstd(prof, axis=0)
         for col, (lo, hi) in enumerate(((0.0, end), (zoom_from_m, end))):
             ax = axes[row, col]
+            starts, names = [], []
             for i, z in enumerate(layout.sections):
                 a, b = max(z.start_m, lo), min(z.end_m, hi)
                 if b > a:
                     ax.axvspan(a, b, color=colors[i], alpha=0.5, lw=0)
-                    if row == 0 and col == 1:
-                        ax.text(a, 1.0, z.name, transform=ax.get_xaxis_transform(),
-                                fontsize=7, va="top", rotation=90)
+                    starts.append(a)
+                    names.append(z.name)
+            if row == 0 and col == 1:
+                label_sections(ax, starts, names, float(hi - lo) or 1.0)
             ax.plot(centres, m, color="C0")
             ax.fill_between(centres, m - s, m + s, color="C0", alpha=0.3)
             if key == "filtered_error":
