@@ -366,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="CPG frequencies (Hz), comma-separated")
     cs.add_argument("--rollouts", type=_positive_int, default=8)
     cs.add_argument("--seconds", type=_positive_float, default=10.0, help="per walk")
+    cs.add_argument("--cycles", type=_positive_float, default=None,
+                    help="walks long enough for this many gait cycles at each frequency "
+                    "(--seconds is then the least duration); e.g. 12")
     cs.add_argument("--seed", type=_non_negative_int, default=0)
     cs.add_argument("--threads", type=_non_negative_int, default=0)
     cs.add_argument("--weights", type=str, default=None)
@@ -1327,7 +1330,7 @@ def _convergence_study(args: argparse.Namespace) -> int:
         timesteps_s=tuple(sorted(set(args.timesteps), reverse=True)),
         frequencies_hz=args.frequencies, rollouts=args.rollouts, seconds=args.seconds,
         seed=args.seed, threads=args.threads, dil_trials=args.dil_trials,
-        dil_seconds=args.dil_seconds)
+        dil_seconds=args.dil_seconds, cycles=args.cycles)
     with _locked(out):
         result = convergence.run_study(cfg, weights)
         convergence.write_study(out, result)

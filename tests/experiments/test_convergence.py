@@ -76,3 +76,22 @@ def test_adoption_takes_the_cheapest_timestep_within_5_percent_or_the_noise():
     assert rows[240]["passes"] and rows[480]["passes"]
     assert adopt["adopted_timestep_s"] == 1 / 240 and adopt["current_passes"] is True
     assert rows[240]["speedup_vs_current"] == 2.0       # (4 + 4) / (2 + 2)
+
+
+def test_cycles_make_every_frequency_walk_as_many_gait_cycles():
+    cfg = ConvergenceConfig(seconds=10.0, cycles=12)
+    assert cfg.walk_seconds(0.3, 1.3) == pytest.approx(1.3 + 40.0)
+    assert cfg.walk_seconds(1.6, 1.3) == 10.0                   # the least duration
+    assert ConvergenceConfig(seconds=10.0).walk_seconds(0.3, 1.3) == 10.0
+    with pytest.raises(ValueError, match="cycles"):
+        ConvergenceConfig(cycles=0)
+
+
+def test_a_study_in_cycles_records_each_frequencys_duration():
+    cfg = ConvergenceConfig(timesteps_s=(1 / 480, 1 / 960), frequencies_hz=(1.6,),
+                            rollouts=2, seconds=2.0, cycles=2, threads=1)
+    result = run_study(cfg, load_shipped(), progress=False)
+    assert result["config"]["seconds_by_frequency"] == {"1.6": pytest.approx(1.3 + 2 / 1.6)}
+    from locoadapt.experiments.convergence import render_table
+
+    assert "2 gait cycles after the metrics start (2.55 s at 1.6 Hz)" in render_table(result)

@@ -58,7 +58,13 @@ DEFAULT_FREQUENCIES_HZ: tuple[float, ...] = (0.30, 1.10, 1.60)
 @dataclass(frozen=True)
 class ConvergenceConfig:
     """The study's size: ``rollouts`` seeded walks of ``seconds`` per (timestep,
-    frequency), with trial-to-trial ``variation``, on ``threads`` threads (0 = all)."""
+    frequency), with trial-to-trial ``variation``, on ``threads`` threads (0 = all).
+    With ``cycles``, each frequency's walks last long enough for that many gait cycles in
+    the metrics window (``seconds`` is then the least duration): a figure per stance is
+    otherwise known from 2.6 cycles at 0.30 Hz in 10 s against 16 at 1.6 Hz. Measured:
+    at 8 walks of 10 s the slip distance per stance at 0.30 Hz moved by +13% from 1/960
+    to 1/1920 s (beyond its noise floor: "not converged"); at 16 walks of 40 s (11.6
+    cycles) it moved by -1.4% between them and +1.6% from 1/1920 to 1/3840 s."""
 
     timesteps_s: tuple[float, ...] = DEFAULT_TIMESTEPS_S
     frequencies_hz: tuple[float, ...] = DEFAULT_FREQUENCIES_HZ
@@ -69,6 +75,7 @@ class ConvergenceConfig:
     variation: Variation = DEFAULT_VARIATION
     dil_trials: int = 0
     dil_seconds: float = 130.0
+    cycles: float | None = None
 
     def __post_init__(self) -> None:
         if len(self.timesteps_s) < 2:
@@ -79,6 +86,16 @@ class ConvergenceConfig:
         if not self.seconds > 1.5:
             raise ValueError("ConvergenceConfig.seconds: expected more than 1.5 s (the robot "
                              "is released at 1 s, metrics start at 1.3 s)")
+        if self.cycles is not None and not self.cycles > 0:
+            raise ValueError("ConvergenceConfig.cycles: expected a positive number of gait "
+                             "cycles")
+
+    def walk_seconds(self, frequency_hz: float, metrics_start_s: float) -> float:
+        """The walks' duration at ``frequency_hz`` (s): ``seconds``, or long enough for
+        ``cycles`` gait cycles after ``metrics_start_s`` where that is longer."""
+        if self.cycles is None:
+            return float(self.seconds)
+        return max(float(self.seconds), metrics_start_s + self.cycles / frequency_hz)
 
 
 def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: float, n: int,
@@ -173,12 +190,14 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
     t0 = time.perf_counter()
     raw: dict[float, dict[float, dict[str, np.ndarray]]] = {}
     walls: dict[str, float] = {}
+    seconds = {f: cfg.walk_seconds(f, weights.robot.metrics_start_s)
+               for f in cfg.frequencies_hz}
     for f in cfg.frequencies_hz:
         raw[f] = {}
         for dt in cfg.timesteps_s:
             t1 = time.perf_counter()
             raw[f][dt] = walk_figures(weights, ControllerSpec(adaptive=False, frequency_hz=f),
-                                      dt, cfg.rollouts, cfg.seconds, cfg.seed, cfg.threads,
+                                      dt, cfg.rollouts, seconds[f], cfg.seed, cfg.threads,
                                       cfg.variation)
             walls[f"{f:g} Hz, 1/{round(1 / dt)} s"] = time.perf_counter() - t1
             if progress:
@@ -210,7 +229,9 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
         figures[name] = {"DIL": j}
     result = {"config": {"timesteps_s": list(cfg.timesteps_s),
                        "frequencies_hz": list(cfg.frequencies_hz), "rollouts": cfg.rollouts,
-                       "seconds": cfg.seconds, "seed": cfg.seed,
+                       "seconds": cfg.seconds, "cycles": cfg.cycles,
+                       "seconds_by_frequency": {f"{f:g}": s for f, s in seconds.items()},
+                       "seed": cfg.seed,
                        "dil_trials": cfg.dil_trials, "dil_seconds": cfg.dil_seconds,
                        "variation": vars(cfg.variation)},
             "figures": figures,
@@ -306,9 +327,13 @@ def render_table(result: dict[str, Any]) -> str:
     cfg = result["config"]
     steps = sorted(cfg["timesteps_s"], reverse=True)
     head = " | ".join(f"1/{round(1 / dt)} s" for dt in steps)
+    by_f = cfg.get("seconds_by_frequency")
+    length = (f"{cfg['seconds']:g} s" if not cfg.get("cycles") or not by_f else
+              f"{cfg['cycles']:g} gait cycles after the metrics start ("
+              + ", ".join(f"{s:.3g} s at {f} Hz" for f, s in by_f.items()) + ")")
     lines = [
         "# Convergence of the walking figures in the physics timestep", "",
-        f"{cfg['rollouts']} seeded straight walks of {cfg['seconds']:g} s per timestep and "
+        f"{cfg['rollouts']} seeded straight walks of {length} per timestep and "
         f"frequency (the same seeds at every timestep), shipped weights, fixed frequency; "
         f"reference: the finest timestep. Each cell: mean, then the discretisation error "
         f"(paired, against the reference) +- the figure's noise floor (2 standard errors "
