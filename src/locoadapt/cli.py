@@ -88,6 +88,19 @@ def _timestep_list(text: str) -> tuple[float, ...]:
     return tuple(_physics_timestep(part.strip()) for part in text.split(","))
 
 
+def _physics_variant(text: str):
+    """``1/480,cone=pyramidal,impratio=1``: a timestep (as ``--physics-timestep``) and
+    solver options (:func:`locoadapt.experiments.convergence.parse_variant`)."""
+    from locoadapt.experiments.convergence import parse_variant
+
+    _physics_timestep(text.split(",", 1)[0].strip())
+    try:
+        return parse_variant(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix(f"--variant {text!r}: ")
+                                         ) from None
+
+
 def _frequency_list(text: str) -> tuple[float, ...]:
     """Comma-separated positive frequencies (Hz)."""
     return tuple(_positive_float(part.strip()) for part in text.split(","))
@@ -369,6 +382,10 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--cycles", type=_positive_float, default=None,
                     help="walks long enough for this many gait cycles at each frequency "
                     "(--seconds is then the least duration); e.g. 12")
+    cs.add_argument("--variant", type=_physics_variant, action="append", default=[],
+                    help="a solver variant judged against the same reference, e.g. "
+                    "1/480,cone=pyramidal,impratio=1 (options: cone, impratio, solver, "
+                    "iterations, ls_iterations, tolerance); repeatable")
     cs.add_argument("--seed", type=_non_negative_int, default=0)
     cs.add_argument("--threads", type=_non_negative_int, default=0)
     cs.add_argument("--weights", type=str, default=None)
@@ -1330,7 +1347,7 @@ def _convergence_study(args: argparse.Namespace) -> int:
         timesteps_s=tuple(sorted(set(args.timesteps), reverse=True)),
         frequencies_hz=args.frequencies, rollouts=args.rollouts, seconds=args.seconds,
         seed=args.seed, threads=args.threads, dil_trials=args.dil_trials,
-        dil_seconds=args.dil_seconds, cycles=args.cycles)
+        dil_seconds=args.dil_seconds, cycles=args.cycles, variants=tuple(args.variant))
     with _locked(out):
         result = convergence.run_study(cfg, weights)
         convergence.write_study(out, result)

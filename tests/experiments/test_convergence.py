@@ -95,3 +95,33 @@ def test_a_study_in_cycles_records_each_frequencys_duration():
     from locoadapt.experiments.convergence import render_table
 
     assert "2 gait cycles after the metrics start (2.55 s at 1.6 Hz)" in render_table(result)
+
+
+def test_a_solver_variant_is_judged_against_the_same_reference():
+    from locoadapt.experiments.convergence import PhysicsVariant, render_adoption, render_table
+
+    var = PhysicsVariant(1 / 480, cone="pyramidal", impratio=1.0)
+    assert var.name == "1/480 s, cone=pyramidal, impratio=1"
+    cfg = ConvergenceConfig(timesteps_s=(1 / 480, 1 / 960), frequencies_hz=(1.1,),
+                            rollouts=3, seconds=3.0, threads=1, variants=(var,))
+    result = run_study(cfg, load_shipped(), progress=False)
+    row = result["variants"][var.name]["figures"]["speed_mps"]["1.1"]
+    plain = result["figures"]["speed_mps"]["1.1"]["rows"][0]       # 1/480 s, MJCF options
+    assert row["n"] == 3 and row["substeps_per_tick"] == 8
+    assert row["error"] != plain["error"]            # the options really changed the physics
+    assert row["noise_floor"] == plain["noise_floor"]                # the same reference
+    adopt = result["adoption"]
+    assert [r["setting"] for r in adopt["rows"]] == ["1/480 s", var.name]
+    assert adopt["rows"][1]["wall_s"] > 0
+    assert var.name in render_adoption(adopt) and "Solver variants" in render_table(result)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("1/480,cone=round", "cone"), ("1/480,impratio=-1", "impratio"),
+    ("1/480,iterations=x", "iterations"), ("1/480,speed=2", "NAME"), ("1/480", "option"),
+])
+def test_bad_variants_are_refused_naming_the_field(text, words):
+    from locoadapt.experiments.convergence import parse_variant
+
+    with pytest.raises(ValueError, match=words):
+        parse_variant(text)

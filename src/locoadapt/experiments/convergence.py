@@ -19,16 +19,22 @@ seeds), their settled frequency (mean CPG frequency over the last 30 s) and rise
 (first time the frequency has risen by 90% of the way to the settled one), judged the same
 way (row "DIL").
 
+With ``variants`` (:class:`PhysicsVariant`: a timestep plus solver options, the friction
+cone, impratio, the solver's iterations and tolerance), each variant runs the same walks
+and DIL trials and is judged against the same reference, the finest timestep with the
+robot's own options, like a timestep (:func:`adoption`).
+
 Not covered here: heading error (straight walks have no target to steer to) and getting
 stuck (no steps). Run ``locoadapt course --physics-timestep DT`` for those.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +58,105 @@ FIGURES: tuple[str, ...] = (
 plus the reward term ``distance``)."""
 
 DEFAULT_TIMESTEPS_S: tuple[float, ...] = (1 / 240, 1 / 480, 1 / 960, 1 / 1920)
+
+CONES = ("elliptic", "pyramidal")
+SOLVERS = ("newton", "cg", "pgs")
+
+
+@dataclass(frozen=True)
+class PhysicsVariant:
+    """A physics setting other than a plain timestep: ``timestep_s`` plus MuJoCo solver
+    options (``mjOption``; None keeps the robot's MJCF value): the friction ``cone``
+    (:data:`CONES`), ``impratio``, the ``solver`` (:data:`SOLVERS`), its ``iterations``,
+    ``ls_iterations`` and ``tolerance``."""
+
+    timestep_s: float
+    cone: str | None = None
+    impratio: float | None = None
+    solver: str | None = None
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    tolerance: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.timestep_s > 0:
+            raise ValueError("PhysicsVariant.timestep_s: expected > 0")
+        if self.cone is not None and self.cone not in CONES:
+            raise ValueError(f"PhysicsVariant.cone: expected one of {', '.join(CONES)}, "
+                             f"got {self.cone!r}")
+        if self.solver is not None and self.solver not in SOLVERS:
+            raise ValueError(f"PhysicsVariant.solver: expected one of {', '.join(SOLVERS)}, "
+                             f"got {self.solver!r}")
+        for name in ("impratio", "tolerance"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise ValueError(f"PhysicsVariant.{name}: expected > 0, got {v!r}")
+        for name in ("iterations", "ls_iterations"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"PhysicsVariant.{name}: expected an integer >= 1, "
+                                 f"got {v!r}")
+        if not self.options:
+            raise ValueError("PhysicsVariant: expected at least one solver option (a plain "
+                             "timestep goes in the study's timesteps)")
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """The solver options set (name -> value)."""
+        return {k: getattr(self, k) for k in ("cone", "impratio", "solver", "iterations",
+                                               "ls_iterations", "tolerance")
+                if getattr(self, k) is not None}
+
+    @property
+    def name(self) -> str:
+        """``1/480 s, cone=pyramidal, impratio=1``."""
+        return ", ".join([f"1/{round(1 / self.timestep_s)} s"]
+                         + [f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                            for k, v in self.options.items()])
+
+    def apply(self, model: Any) -> Any:
+        """A copy of the compiled ``model`` with these solver options (the timestep is the
+        simulation's, :class:`~locoadapt.sim.simulation.SimulationConfig`)."""
+        import mujoco
+
+        m = copy.copy(model)
+        o = self.options
+        if "cone" in o:
+            m.opt.cone = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
+                          "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}[o["cone"]]
+        if "solver" in o:
+            m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON,
+                            "cg": mujoco.mjtSolver.mjSOL_CG,
+                            "pgs": mujoco.mjtSolver.mjSOL_PGS}[o["solver"]]
+        for k in ("impratio", "iterations", "ls_iterations", "tolerance"):
+            if k in o:
+                setattr(m.opt, k, o[k])
+        return m
+
+
+def parse_variant(text: str) -> PhysicsVariant:
+    """``"1/480,cone=pyramidal,impratio=1"`` -> a :class:`PhysicsVariant` (the command
+    line's ``--variant``); raises ValueError naming what was expected."""
+    head, *rest = [p.strip() for p in text.split(",")]
+    (timestep,) = parse_list(head, f"--variant {text!r}: the timestep")
+    kw: dict[str, Any] = {}
+    types = {"cone": str, "solver": str, "impratio": float, "tolerance": float,
+             "iterations": int, "ls_iterations": int}
+    for part in rest:
+        key, eq, value = part.partition("=")
+        if not eq or key not in types:
+            raise ValueError(f"--variant {text!r}: expected TIMESTEP followed by NAME=VALUE "
+                             f"with NAME one of {', '.join(types)}, got {part!r}")
+        try:
+            kw[key] = types[key](value)
+        except ValueError:
+            raise ValueError(f"--variant {text!r}: {key} expects "
+                             f"{types[key].__name__}, got {value!r}") from None
+    try:
+        return PhysicsVariant(timestep, **kw)
+    except ValueError as err:
+        raise ValueError(f"--variant {text!r}: "
+                         f"{str(err).removeprefix('PhysicsVariant').lstrip('.: ')}") from None
 DEFAULT_FREQUENCIES_HZ: tuple[float, ...] = (0.30, 1.10, 1.60)
 
 
@@ -76,6 +181,7 @@ class ConvergenceConfig:
     dil_trials: int = 0
     dil_seconds: float = 130.0
     cycles: float | None = None
+    variants: tuple[PhysicsVariant, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
         if len(self.timesteps_s) < 2:
@@ -100,13 +206,16 @@ class ConvergenceConfig:
 
 def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: float, n: int,
                  seconds: float, seed: int, threads: int = 0,
-                 variation: Variation = DEFAULT_VARIATION) -> dict[str, np.ndarray]:
+                 variation: Variation = DEFAULT_VARIATION,
+                 options: Callable[[Any], Any] | None = None) -> dict[str, np.ndarray]:
     """Every walking figure of ``n`` seeded straight walks of ``seconds`` (n,) each, at
-    ``timestep_s``; the seeds do not depend on the timestep (common random numbers).
-    Also ``mean_frequency_hz`` (the CPG's, over the metrics window)."""
+    ``timestep_s`` (``options``: applied to the compiled model, e.g.
+    :meth:`PhysicsVariant.apply`); the seeds do not depend on the timestep (common random
+    numbers). Also ``mean_frequency_hz`` (the CPG's, over the metrics window)."""
     robot = weights.robot
     task = replace(get_task("walk", robot), duration_s=float(seconds), variation=variation)
-    sim = BatchSimulation(task.build_model(), n, robot,
+    model = task.build_model()
+    sim = BatchSimulation(model if options is None else options(model), n, robot,
                           SimulationConfig(n_threads=threads, physics_timestep_s=timestep_s))
     modules = registered_modules()
     ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, ()),
@@ -125,7 +234,8 @@ DIL_SETTLED_WINDOW_S = 30.0
 
 
 def dil_figures(weights: WeightSet, timestep_s: float | None, trials: int, seconds: float,
-                seed: int, threads: int = 0) -> dict[str, np.ndarray]:
+                seed: int, threads: int = 0, options: Callable[[Any], Any] | None = None
+                ) -> dict[str, np.ndarray]:
     """The DIL's settled frequency (Hz; mean over the last 30 s) and rise time (s; first
     time it rose 90% of the way from its start to the settled frequency, from the release),
     (trials,) each, from DIL trials of ``seconds`` on the course's first straight."""
@@ -134,7 +244,9 @@ def dil_figures(weights: WeightSet, timestep_s: float | None, trials: int, secon
 
     run = run_course(CourseConfig(controller=DIL, trials=trials, seed=seed, threads=threads,
                                   physics_timestep_s=timestep_s),
-                     weights, default_course(max_time_s=seconds), progress=False)
+                     weights, default_course(max_time_s=seconds), progress=False,
+                     build_model=None if options is None else
+                     (lambda task: options(task.build_model())))
     rec = run.result.recording
     t, f = rec["time_s"], rec["frequency_hz"]
     settled = np.array([f[i][t[i] >= t[i, -1] - DIL_SETTLED_WINDOW_S].mean()
@@ -155,6 +267,24 @@ def _two_se(x: np.ndarray) -> float | None:
     return float(2 * np.std(x, ddof=1) / math.sqrt(x.size)) if x.size >= 2 else None
 
 
+def compare(values: np.ndarray, ref: np.ndarray) -> dict[str, Any]:
+    """One setting's per-rollout ``values`` against the reference's (same seeds): the mean,
+    the error (mean paired difference), the noise floor (2 x the standard error of the
+    reference's mean), the paired floor (2 x that of the differences), n and the relative
+    error."""
+    v = np.asarray(values, float)
+    ref = np.asarray(ref, float)
+    ok = np.isfinite(v) & np.isfinite(ref)
+    diff = v[ok] - ref[ok]
+    mean = float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else None
+    err = float(np.mean(diff)) if diff.size else None
+    ref_mean = float(np.mean(ref[ok])) if ok.any() else None
+    return {"substeps_per_tick": None, "mean": mean, "error": err,
+            "noise_floor": _two_se(ref[ok]), "paired_floor": _two_se(diff),
+            "n": int(ok.sum()),
+            "relative_error": None if err is None or not ref_mean else err / ref_mean}
+
+
 def judge(values: dict[float, np.ndarray]) -> dict[str, Any]:
     """Discretisation errors of one figure at one frequency: ``values`` maps timestep ->
     per-rollout values (same seeds). The reference is the finest timestep. Per timestep:
@@ -165,19 +295,7 @@ def judge(values: dict[float, np.ndarray]) -> dict[str, Any]:
     agree within the noise floor (None when a value is missing)."""
     steps = sorted(values, reverse=True)          # coarse -> fine
     ref = np.asarray(values[steps[-1]], float)
-    rows = []
-    for dt in steps:
-        v = np.asarray(values[dt], float)
-        ok = np.isfinite(v) & np.isfinite(ref)
-        diff = v[ok] - ref[ok]
-        mean = float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else None
-        err = float(np.mean(diff)) if diff.size else None
-        ref_mean = float(np.mean(ref[ok])) if ok.any() else None
-        rows.append({"timestep_s": dt, "substeps_per_tick": None, "mean": mean, "error": err,
-                     "noise_floor": _two_se(ref[ok]), "paired_floor": _two_se(diff),
-                     "n": int(ok.sum()),
-                     "relative_error": (None if err is None or not ref_mean
-                                        else err / ref_mean)})
+    rows = [{"timestep_s": dt, **compare(values[dt], ref)} for dt in steps]
     second = rows[-2]
     converged = (None if second["error"] is None or second["noise_floor"] is None else
                  bool(abs(second["error"]) <= second["noise_floor"]))
@@ -213,6 +331,28 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
             if progress:
                 print(f"convergence: DIL at 1/{round(1 / dt)} s: "
                       f"{walls[f'DIL, 1/{round(1 / dt)} s']:.1f} s")
+    var_raw: dict[str, dict[float, dict[str, np.ndarray]]] = {}
+    var_dil: dict[str, dict[str, np.ndarray]] = {}
+    for var in cfg.variants:
+        var_raw[var.name] = {}
+        for f in cfg.frequencies_hz:
+            t1 = time.perf_counter()
+            var_raw[var.name][f] = walk_figures(
+                weights, ControllerSpec(adaptive=False, frequency_hz=f), var.timestep_s,
+                cfg.rollouts, seconds[f], cfg.seed, cfg.threads, cfg.variation,
+                options=var.apply)
+            walls[f"{f:g} Hz, {var.name}"] = time.perf_counter() - t1
+            if progress:
+                print(f"convergence: {f:g} Hz at {var.name}: "
+                      f"{walls[f'{f:g} Hz, {var.name}']:.1f} s")
+        if cfg.dil_trials > 0:
+            t1 = time.perf_counter()
+            var_dil[var.name] = dil_figures(weights, var.timestep_s, cfg.dil_trials,
+                                            cfg.dil_seconds, cfg.seed, cfg.threads,
+                                            options=var.apply)
+            walls[f"DIL, {var.name}"] = time.perf_counter() - t1
+            if progress:
+                print(f"convergence: DIL at {var.name}: {walls[f'DIL, {var.name}']:.1f} s")
     control_rate = weights.robot.control_rate_hz
     figures: dict[str, dict[str, Any]] = {}
     for name in FIGURES:
@@ -243,6 +383,29 @@ def run_study(cfg: ConvergenceConfig, weights: WeightSet, progress: bool = True
                                               for x in v] for k, v in dil[dt].items()}
                         for dt in cfg.timesteps_s}} if dil else {}),
             "wall_s": time.perf_counter() - t0, "wall_by_run_s": walls}
+    ref_dt = min(cfg.timesteps_s)
+    if cfg.variants:
+        result["config"]["variants"] = [{"name": v.name, "timestep_s": v.timestep_s,
+                                         **v.options} for v in cfg.variants]
+        result["variants"] = {}
+        for var in cfg.variants:
+            figs: dict[str, dict[str, Any]] = {}
+            for name in FIGURES:
+                figs[name] = {f"{f:g}": compare(var_raw[var.name][f][name], raw[f][ref_dt][name])
+                              for f in cfg.frequencies_hz}
+            for name in DIL_FIGURES if var.name in var_dil else ():
+                figs[name] = {"DIL": compare(var_dil[var.name][name], dil[ref_dt][name])}
+            for by_f in figs.values():
+                for row in by_f.values():
+                    row["substeps_per_tick"] = round(1 / (control_rate * var.timestep_s))
+            result["variants"][var.name] = {"timestep_s": var.timestep_s,
+                                            "options": var.options, "figures": figs}
+        result["values"]["variants"] = {
+            name: {f"{f:g}": {k: [None if not np.isfinite(x) else float(x) for x in v]
+                              for k, v in by_f.items()} for f, by_f in runs.items()}
+            | ({"DIL": {k: [None if not np.isfinite(x) else float(x) for x in v]
+                        for k, v in var_dil[name].items()}} if name in var_dil else {})
+            for name, runs in var_raw.items()}
     if any(abs(dt - weights.robot.physics_timestep_s) < 1e-12 for dt in cfg.timesteps_s):
         result["adoption"] = adoption(result, weights.robot.physics_timestep_s)
     return result
@@ -272,30 +435,47 @@ def adoption(result: dict[str, Any], current_timestep_s: float,
     walls = result["wall_by_run_s"]
     wall = {dt: sum(v for k, v in walls.items() if k.endswith(f", 1/{round(1 / dt)} s"))
             for dt in steps}
-    rows = []
-    for dt in steps[:-1]:
+    def ref_row(name: str, f: str) -> dict[str, Any]:
+        return next(r for r in result["figures"][name][f]["rows"]
+                    if r["timestep_s"] == ref_dt)
+
+    def failures(row_of) -> list[str]:
         failed = []
         for name, by_f in result["figures"].items():
-            for f, j in by_f.items():
-                ref = next(r for r in j["rows"] if r["timestep_s"] == ref_dt)
-                row = next(r for r in j["rows"] if r["timestep_s"] == dt)
-                if row["error"] is None or ref["mean"] is None:
+            for f in by_f:
+                ref, row = ref_row(name, f), row_of(name, f)
+                if row is None or row["error"] is None or ref["mean"] is None:
                     failed.append(f"{name} @ {f}: no value")
                     continue
                 bound = max(tolerance * abs(ref["mean"]), row["noise_floor"] or 0.0)
                 if abs(row["error"]) > bound:
                     failed.append(f"{name} @ {f}: {row['error']:+.3g} beyond +-{bound:.3g}")
-        speedup = (wall[current_timestep_s] / wall[dt]
-                   if current_timestep_s in wall and wall[dt] > 0 else None)
-        rows.append({"timestep_s": dt, "passes": not failed, "failed": failed,
-                     "wall_s": wall[dt], "speedup_vs_current": speedup})
+        return failed
+
+    def speedup(w: float) -> float | None:
+        return wall[current_timestep_s] / w if current_timestep_s in wall and w > 0 else None
+
+    rows = []
+    for dt in steps[:-1]:
+        failed = failures(lambda name, f, dt=dt: next(
+            r for r in result["figures"][name][f]["rows"] if r["timestep_s"] == dt))
+        rows.append({"setting": f"1/{round(1 / dt)} s", "timestep_s": dt,
+                     "passes": not failed, "failed": failed, "wall_s": wall[dt],
+                     "speedup_vs_current": speedup(wall[dt])})
+    for vname, var in result.get("variants", {}).items():
+        w = sum(v for k, v in walls.items() if k.endswith(f", {vname}"))
+        failed = failures(lambda name, f, var=var: var["figures"].get(name, {}).get(f))
+        rows.append({"setting": vname, "timestep_s": var["timestep_s"],
+                     "options": var["options"], "passes": not failed, "failed": failed,
+                     "wall_s": w, "speedup_vs_current": speedup(w)})
     passing = [r for r in rows if r["passes"]]
     best = max(passing, key=lambda r: r["speedup_vs_current"] or 0.0) if passing else None
-    current = next((r for r in rows if abs(r["timestep_s"] - current_timestep_s) < 1e-12),
-                   None)
+    current = next((r for r in rows if "options" not in r
+                    and abs(r["timestep_s"] - current_timestep_s) < 1e-12), None)
     return {"reference_timestep_s": ref_dt, "current_timestep_s": current_timestep_s,
             "tolerance": tolerance, "rows": rows,
             "adopted_timestep_s": None if best is None else best["timestep_s"],
+            "adopted_setting": None if best is None else best["setting"],
             "current_passes": None if current is None else current["passes"]}
 
 
@@ -310,11 +490,12 @@ def render_adoption(adopt: dict[str, Any]) -> str:
              "| timestep | passes | speed-up | figures beyond the bound |", "|---|---|---|---|"]
     for r in adopt["rows"]:
         sp = "-" if r["speedup_vs_current"] is None else f"{r['speedup_vs_current']:.2f}x"
-        lines.append(f"| 1/{round(1 / r['timestep_s'])} s | {'yes' if r['passes'] else 'no'}"
+        setting = r.get("setting") or f"1/{round(1 / r['timestep_s'])} s"
+        lines.append(f"| {setting} | {'yes' if r['passes'] else 'no'}"
                      f" | {sp} | {'; '.join(r['failed']) or '-'} |")
-    a = adopt["adopted_timestep_s"]
-    lines += ["", "Adopted: " + ("none of the cheaper timesteps passes" if a is None else
-                                 f"1/{round(1 / a)} s")]
+    a = adopt.get("adopted_setting") or (None if adopt["adopted_timestep_s"] is None else
+                                         f"1/{round(1 / adopt['adopted_timestep_s'])} s")
+    lines += ["", "Adopted: " + ("none of the settings passes" if a is None else a)]
     return "\n".join(lines) + "\n"
 
 
@@ -356,6 +537,22 @@ def render_table(result: dict[str, Any]) -> str:
                                  f"{_fmt(row['noise_floor'], 2)}")
             verdict = {True: "yes", False: "no", None: "-"}[j["converged"]]
             lines.append(f"| {name} | {f} | " + " | ".join(cells) + f" | {verdict} |")
+    variants = result.get("variants", {})
+    if variants:
+        lines += ["", "## Solver variants against the same reference", "",
+                  f"Each cell: mean, then the error against 1/{round(1 / steps[-1])} s with "
+                  f"the robot's options (paired) +- the reference's noise floor.", "",
+                  "| figure | Hz | " + " | ".join(variants) + " |",
+                  "|---|---|" + "---|" * len(variants)]
+        for name, by_f in result["figures"].items():
+            for f in by_f:
+                cells = []
+                for var in variants.values():
+                    row = var["figures"].get(name, {}).get(f)
+                    cells.append("-" if row is None else
+                                 f"{_fmt(row['mean'])}, {_fmt(row['error'], 2)} +- "
+                                 f"{_fmt(row['noise_floor'], 2)}")
+                lines.append(f"| {name} | {f} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
