@@ -245,6 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--sensitivity", action="store_true",
                     help="also rerun the claim table with the model's uncertain constants "
                          "changed (7 variants, ~30 min on 2 cores): the robustness column")
+    rp.add_argument("--variants", default=None, metavar="NAMES",
+                    help="with --sensitivity: only these variants, comma-separated names "
+                    "or slugs (e.g. 'seed +1,friction x0.7'; default all 7)")
     rp.add_argument("--update-readme", type=_file_path, default=None, metavar="README",
                     help="only render OUT/claims.json into README's claim table (no run)")
 
@@ -1145,7 +1148,19 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     trials = args.trials or (2 if args.quick else 10)
     layout = quick_course() if args.quick else default_course()
-    runs = 4 * (1 + (len(SENSITIVITY_VARIANTS) if args.sensitivity else 0))
+    variants = SENSITIVITY_VARIANTS
+    if args.variants is not None:
+        if not args.sensitivity:
+            raise UserError("--variants: only with --sensitivity")
+        known = {k: v for v in SENSITIVITY_VARIANTS for k in (v.name, v.slug)}
+        wanted = [w.strip() for w in args.variants.split(",") if w.strip()]
+        bad = [w for w in wanted if w not in known]
+        if bad or not wanted:
+            raise UserError(f"--variants: expected names of the sensitivity variants ("
+                            f"{', '.join(v.name for v in SENSITIVITY_VARIANTS)}), got "
+                            f"{', '.join(map(repr, bad)) or 'none'}")
+        variants = tuple(dict.fromkeys(known[w] for w in wanted))
+    runs = 4 * (1 + (len(variants) if args.sensitivity else 0))
     _check_sim_budget(f"--trials {trials}", trials, layout.max_time_s,
                       budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs, kept=4,
                       hint="four controllers per run")
@@ -1153,7 +1168,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         path = reproduce(ReproduceConfig(out=args.out, quick=args.quick, learn=args.learn,
                                          variation=VARIATIONS[args.variation], seed=args.seed,
                                          threads=args.threads, trials=args.trials,
-                                         sensitivity=args.sensitivity,
+                                         sensitivity=args.sensitivity, variants=variants,
                                          physics_timestep_s=args.physics_timestep))
     print(f"report written to {path}")
     return 0

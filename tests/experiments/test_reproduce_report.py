@@ -29,7 +29,8 @@ from locoadapt.experiments.reproduce import (
 
 PHASES = ("course", "settled straight", "steering", "steps")
 METRICS = ("cost_of_transport", "cost_of_transport_electrical", "tracking_error",
-           "tracking_error_delayed", "heading_error", "roll", "tilt", "slippage", "speed_mps",
+           "tracking_error_delayed", "heading_error", "roll", "tilt", "slippage",
+           "slip_distance_m", "speed_mps",
            "mean_power_w", "mean_electrical_power_w", "mean_frequency_hz",
            "frequency_straight_hz", "rise_time_s")
 N = 10
@@ -248,3 +249,23 @@ def test_what_adaptation_adds_sentence():
     sentence, short = adaptation_sentence(j, claim(j, "heading"))
     assert short == "none (only vs the far-away fixed ones)"
     assert "only against the two far-away fixed frequencies" in sentence
+
+
+def test_slippage_is_judged_on_the_slip_distance_with_the_literal_figure_beside():
+    """The slip distance per stance orders 0.30 Hz < DIL ~ 1.6 Hz; the paper's literal
+    slippage says the opposite (0.30 Hz highest): the verdict follows the slip distance,
+    and the claim table shows both."""
+    labels = (FIXED_LOW.label, DIL.label, FIXED_HIGH.label, MATCHED_LABEL)
+    scale = {FIXED_LOW.label: 1.0, DIL.label: 2.0, FIXED_HIGH.label: 2.0, MATCHED_LABEL: 2.0}
+    data = fake_data({lab: BASE * scale[lab] for lab in labels})
+    for lab in labels:                                  # the literal figure reversed
+        data["summary"][lab]["course"]["slippage"] = entry(BASE * (3.0 - scale[lab]))
+    j = judge(data)
+    c = claim(j, "slippage")
+    assert c.claim.metric == "slip_distance_m" and c.claim.beside == "slippage"
+    assert {r.metric for r in c.rows} == {"slip_distance_m"}
+    assert c.verdict == st.REPRODUCED
+    table = claims_table(data, j, {}, ReproduceConfig(quick=True), None)
+    here = next(r["here"] for r in table["claims"] if r["key"] == "slippage")
+    assert here.startswith("course, slip_distance_m: 0.30 Hz 1.04, DIL 2.09")
+    assert "the paper's slippage (not judged): 0.30 Hz 2.09, DIL 1.04" in here

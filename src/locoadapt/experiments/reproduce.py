@@ -100,7 +100,9 @@ class Claim:
     ``rates``: (controller, the paper's rate per climb) of a count; judged on each of
     ``phases``. ``calibrated``: the figure was set to match the paper (a constant of the
     model was chosen for it), so it is no evidence; ``drops``: judged by the DIL's
-    within-trial frequency drops. ``key`` names it in claims.json."""
+    within-trial frequency drops. ``beside``: a second metric shown with the judged one in
+    the claim table, not judged (the paper's literal slippage beside the converged slip
+    distance). ``key`` names it in claims.json."""
 
     key: str
     metric: str
@@ -111,6 +113,7 @@ class Claim:
     rates: tuple[tuple[ControllerSpec, float], ...] = ()
     calibrated: bool = False
     drops: bool = False
+    beside: str | None = None
 
 
 _ORDER3 = ((FIXED_LOW, DIL), (FIXED_LOW, FIXED_HIGH), (DIL, FIXED_HIGH))
@@ -131,9 +134,13 @@ PAPER_CLAIMS: tuple[Claim, ...] = (
           ordered=((DIL, FIXED_LOW), (DIL, FIXED_HIGH))),
     Claim("roll", "roll", (COURSE,), "roll 0.30 Hz < DIL < 1.6 Hz (Fig. 4D)", ordered=_ORDER3),
     Claim("tilt", "tilt", (COURSE,), "tilt 0.30 Hz < DIL < 1.6 Hz (Fig. 4E)", ordered=_ORDER3),
-    Claim("slippage", "slippage", (COURSE,),
+    # judged on the slip distance per stance, the slippage figure that converges in the
+    # timestep (README, Convergence): the paper's literal one (a thresholded count of
+    # contact samples) moves by +13% at 0.30 Hz between 1/480 and 1/1920 s; shown beside
+    Claim("slippage", "slip_distance_m", (COURSE,),
           "slippage lowest at 0.30 Hz, DIL ~ 1.6 Hz (Fig. 4F)",
-          ordered=((FIXED_LOW, DIL), (FIXED_LOW, FIXED_HIGH)), same=((DIL, FIXED_HIGH),)),
+          ordered=((FIXED_LOW, DIL), (FIXED_LOW, FIXED_HIGH)), same=((DIL, FIXED_HIGH),),
+          beside="slippage"),
     Claim("stuck", "stuck_risers", (STEPS,),
           "stuck on the steps in 66.67% of climbs at 1.6 Hz, never with the DIL or at 0.30 Hz "
           "(section 3.3)",
@@ -773,12 +780,20 @@ def _here(data: Mapping[str, Any], j: Judgement, res: ClaimResult) -> str:
             f"{lab} {k}/{n}" for lab, (k, n) in j.stuck_trials.items())
     phase = c.phases[0]
     labels = [x.label for x in CONTROLLERS] + [MATCHED_LABEL]
-    parts = []
-    for lab in labels:
-        if lab in summary:
-            e = summary[lab].get(phase, {}).get(c.metric) or {}
-            parts.append(f"{lab} {_g(e.get('mean'))}")
-    return f"{phase}: " + ", ".join(parts)
+
+    def figures(metric: str) -> str:
+        parts = []
+        for lab in labels:
+            if lab in summary:
+                e = summary[lab].get(phase, {}).get(metric) or {}
+                parts.append(f"{lab} {_g(e.get('mean'))}")
+        return ", ".join(parts)
+
+    text = f"{phase}: " + figures(c.metric)
+    if c.beside is not None:
+        text = (f"{phase}, {c.metric}: {figures(c.metric)}; the paper's {c.beside} (not "
+                f"judged): {figures(c.beside)}")
+    return text
 
 
 def claims_table(data: Mapping[str, Any], j: Judgement, robust: Mapping[str, tuple[int, int]],
