@@ -30,7 +30,6 @@ stuck (no steps). Run ``locoadapt course --physics-timestep DT`` for those.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -47,6 +46,9 @@ from locoadapt.learn.rollout import score
 from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.sim.solver import CONES as _SOLVER_CONES
+from locoadapt.sim.solver import SOLVERS as _SOLVER_NAMES
+from locoadapt.sim.solver import with_solver_options
 from locoadapt.tasks import get_task, registered_modules
 
 FIGURES: tuple[str, ...] = (
@@ -59,8 +61,8 @@ plus the reward term ``distance``)."""
 
 DEFAULT_TIMESTEPS_S: tuple[float, ...] = (1 / 240, 1 / 480, 1 / 960, 1 / 1920)
 
-CONES = ("elliptic", "pyramidal")
-SOLVERS = ("newton", "cg", "pgs")
+CONES = tuple(_SOLVER_CONES)
+SOLVERS = tuple(_SOLVER_NAMES)
 
 
 @dataclass(frozen=True)
@@ -117,21 +119,7 @@ class PhysicsVariant:
     def apply(self, model: Any) -> Any:
         """A copy of the compiled ``model`` with these solver options (the timestep is the
         simulation's, :class:`~locoadapt.sim.simulation.SimulationConfig`)."""
-        import mujoco
-
-        m = copy.copy(model)
-        o = self.options
-        if "cone" in o:
-            m.opt.cone = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
-                          "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}[o["cone"]]
-        if "solver" in o:
-            m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON,
-                            "cg": mujoco.mjtSolver.mjSOL_CG,
-                            "pgs": mujoco.mjtSolver.mjSOL_PGS}[o["solver"]]
-        for k in ("impratio", "iterations", "ls_iterations", "tolerance"):
-            if k in o:
-                setattr(m.opt, k, o[k])
-        return m
+        return with_solver_options(model, **self.options)
 
 
 def parse_variant(text: str) -> PhysicsVariant:

@@ -54,7 +54,6 @@ Every use of locoadapt's internal API is in the ADAPTERS block right below.
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -91,6 +90,9 @@ from locoadapt.sim.simulation import (  # noqa: E402
     SimulationConfig,
     resolve_timing,
 )
+from locoadapt.sim.solver import CONES as _CONE  # noqa: E402
+from locoadapt.sim.solver import SOLVERS as _SOLVER  # noqa: E402
+from locoadapt.sim.solver import with_solver_options  # noqa: E402
 from locoadapt.tasks import get_module, get_task, registered_modules  # noqa: E402
 from locoadapt.tasks.climb import on_plate as _on_plate  # noqa: E402
 from locoadapt.tasks.patterns import handmade_tripod_commands  # noqa: E402
@@ -251,10 +253,6 @@ MIN_GAIN = 1.03
 """A setting counts as cheaper only with a median loop speed-up of at least 3% (and every
 round faster than today's): smaller gains are within the timing noise of a shared machine."""
 
-_CONE = {"pyramidal": int(mujoco.mjtCone.mjCONE_PYRAMIDAL),
-         "elliptic": int(mujoco.mjtCone.mjCONE_ELLIPTIC)}
-_SOLVER = {"pgs": int(mujoco.mjtSolver.mjSOL_PGS), "cg": int(mujoco.mjtSolver.mjSOL_CG),
-           "newton": int(mujoco.mjtSolver.mjSOL_NEWTON)}
 
 
 @dataclass(frozen=True)
@@ -296,20 +294,10 @@ class Setting:
 
 def apply_setting(model: mujoco.MjModel, s: Setting) -> mujoco.MjModel:
     """A copy of the compiled ``model`` with the setting's options (and timestep)."""
-    m = copy.copy(model)
+    m = with_solver_options(model, cone=s.cone, solver=s.solver, impratio=s.impratio,
+                            iterations=s.iterations, ls_iterations=s.ls_iterations,
+                            tolerance=s.tolerance)
     m.opt.timestep = s.timestep_s
-    if s.iterations is not None:
-        m.opt.iterations = s.iterations
-    if s.ls_iterations is not None:
-        m.opt.ls_iterations = s.ls_iterations
-    if s.tolerance is not None:
-        m.opt.tolerance = s.tolerance
-    if s.cone is not None:
-        m.opt.cone = _CONE[s.cone]
-    if s.impratio is not None:
-        m.opt.impratio = s.impratio
-    if s.solver is not None:
-        m.opt.solver = _SOLVER[s.solver]
     if s.contact_timeconst_s is not None:
         m.geom_solref[:, 0] = s.contact_timeconst_s
     if s.perturb_rel:
