@@ -45,14 +45,20 @@ def servo_scan(port: str, baud: int = 1_000_000, ids: Iterable[int] | None = Non
 
 class Bus:
     """A port and the SDK's packet handler, with retried reads and confirmed writes, for
-    the one-shot servo commands (read, calibrate, check, reboot)."""
+    the one-shot servo commands (read, calibrate, check, reboot). Every transaction is
+    tried as the plant's connect-time ones are (:class:`~locoadapt.hardware.dynamixel.
+    DynamixelConfig` ``connect_attempts`` and ``connect_retry_s``): at least ``attempts``
+    times and for at least ``retry_s``, the input cleared before each retry (a late reply
+    of the last try must not count). Measured: 5 tries without the time floor, 34 ms
+    each, once missed servos 1 and 2 of an emulated bus whose pseudo-terminal stalled
+    (the docs-commands test on an idle machine)."""
 
     def __init__(self, port: str, baud: int, latency_timer_ms: float = 16.0,
-                 attempts: int = 5) -> None:
+                 attempts: int = 5, retry_s: float = 3.0) -> None:
         from locoadapt.hardware.dynamixel import PROTOCOL_VERSION, open_port, require_sdk
 
         self.sdk = require_sdk()
-        self.name, self.attempts = port, attempts
+        self.name, self.attempts, self.retry_s = port, attempts, retry_s
         self.port = open_port(port, baud, latency_timer_ms)
         self.ph = self.sdk.PacketHandler(PROTOCOL_VERSION)
         self._eeprom: dict[int, bytes] = {}
@@ -63,9 +69,21 @@ class Bus:
     def __exit__(self, *exc) -> None:
         self.port.closePort()
 
-    def ping(self, dxl_id: int) -> int | None:
+    def _tries(self, floor: bool = True):
+        """Tries of one transaction (see the class docstring); ``floor`` False: the
+        attempts alone."""
+        import time
+
+        t0, k = time.monotonic(), 0
+        while k < self.attempts or (floor and time.monotonic() - t0 < self.retry_s):
+            if k:
+                self.port.clearPort()
+            yield k
+            k += 1
+
+    def ping(self, dxl_id: int, floor: bool = True) -> int | None:
         """Model number, None if the servo does not answer."""
-        for _ in range(self.attempts):
+        for _ in self._tries(floor):
             model, result, _ = self.ph.ping(self.port, dxl_id)
             if result == self.sdk.COMM_SUCCESS:
                 return int(model)
@@ -86,9 +104,7 @@ class Bus:
         from locoadapt.hardware.dynamixel import describe_result
 
         result = 0
-        for k in range(self.attempts):
-            if k:
-                self.port.clearPort()   # a late reply of the last try must not count
+        for _ in self._tries():
             data, result, _ = self.ph.readTxRx(self.port, dxl_id, address, length)
             if result == self.sdk.COMM_SUCCESS and len(data) == length:
                 return bytes(data)
@@ -104,7 +120,7 @@ class Bus:
         raw = int(value) & ((1 << (8 * entry.size)) - 1)
         self._eeprom.pop(dxl_id, None)
         result = error = 0
-        for _ in range(self.attempts):
+        for _ in self._tries():
             result, error = fn(self.port, dxl_id, entry.address, raw)
             if result == self.sdk.COMM_SUCCESS and not (error & 0x7F):
                 return
@@ -112,8 +128,13 @@ class Bus:
                         f"{self.name} ({describe_result(result)}, error 0x{error:02X})")
 
     def require(self, ids: Iterable[int]) -> None:
-        """Every one of ``ids`` answers a ping (UserError naming the missing ones)."""
-        missing = [i for i in ids if self.ping(i) is None]
+        """Every one of ``ids`` answers a ping (UserError naming the missing ones); once
+        one is missing, the others get the attempts without the time floor (a bus without
+        power would otherwise take a floor per servo)."""
+        missing = []
+        for i in ids:
+            if self.ping(i, floor=not missing) is None:
+                missing.append(i)
         if missing:
             raise UserError(f"{len(missing)} servo(s) do not answer on {self.name}: "
                             f"{', '.join(map(str, missing[:8]))}"
