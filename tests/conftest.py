@@ -174,7 +174,7 @@ def realtime():
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
-BUS_STALL_S = 0.2
+BUS_STALL_S = 0.5
 """Wall-clock time without replies that a test of what a bus run does (not of its timing)
 lets pass before the plant holds: it passes ``max_failed_ticks=stall_ticks(rate)``. The
 plant's default (3 ticks, 50 ms at 60 Hz) is the robot's safety rule; the emulator's
@@ -184,8 +184,13 @@ Measured in one whole-suite run on the idle 2-core machine (``pytest -n 4``): re
 out three ticks in a row in two tests (stalls of 100-120 ms) while that worker sat
 runnable in every sample of the stall, beside 7-11 other runnable tasks; the same
 60 Hz loop alone beside four CPU hogs had no failed read in 3000 ticks (max 5.5 ms).
-0.2 s stays below the servos' 240 ms bus watchdog. The loop's timing is measured in
-benchmarks/bench_bus.py, not here."""
+0.2 s was not enough: two later idle runs had stalls over 240 ms (the servos' bus
+watchdog tripped in a documented run). Such tests also set the watchdog above the stall
+(:data:`BUS_WATCHDOG_S`). The loop's timing is measured in benchmarks/bench_bus.py, not
+here."""
+
+BUS_WATCHDOG_S = 1.0
+"""The servos' bus watchdog (s) of the tests that allow :data:`BUS_STALL_S`."""
 
 
 def _stall_ticks(wall_rate_hz: float) -> int:

@@ -317,6 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--max-failed-ticks", type=_positive_int, default=None,
                     help="consecutive ticks without every servo's reply before the run "
                     "holds and ends (dynamixel; default 3)")
+    rn.add_argument("--watchdog-s", type=_positive_float, default=None,
+                    help="the servos' Bus Watchdog: a servo that hears nothing for this "
+                    "long stops (dynamixel; 0.02-2.54 s, default 0.24)")
     rn.add_argument("--no-sit", action="store_true", help="torque off where the legs are "
                     "at the end (legs-in-the-air bench test), instead of sitting down")
     rn.add_argument("--start-pose", choices=["stand", "rest", "any"], default="stand",
@@ -787,7 +790,8 @@ _IGNORED = (
                         "variation", "video", "threads"),
              lambda a, given: a.write_layout is not None,
              "--write-layout only writes the layout and runs nothing"),
-    _Ignored("run", ("port", "calibration", "baud", "latency_timer_ms", "max_failed_ticks"),
+    _Ignored("run", ("port", "calibration", "baud", "latency_timer_ms", "max_failed_ticks",
+                     "watchdog_s"),
              lambda a, given: a.backend != "dynamixel",
              "only with --backend dynamixel (the {backend} backend has no bus)"),
     _Ignored("run", ("realtime",), lambda a, given: a.backend != "sim",
@@ -1244,6 +1248,7 @@ def _run(args: argparse.Namespace) -> int:
         for option, value in (("--port", args.port), ("--calibration", args.calibration),
                               ("--latency-timer-ms", args.latency_timer_ms),
                               ("--max-failed-ticks", args.max_failed_ticks),
+                              ("--watchdog-s", args.watchdog_s),
                               ("--baud", args.baud),
                               ("--start-pose", None if args.start_pose == "stand" else 1),
                               ("--fix", args.fix or None)):
@@ -1266,7 +1271,8 @@ def _run(args: argparse.Namespace) -> int:
                     calibration=args.calibration, latency_timer_ms=args.latency_timer_ms,
                     realtime=args.realtime, log=args.log, sit=not args.no_sit,
                     start_pose=args.start_pose, fix=args.fix,
-                    body_pose_file=args.body_pose_file, max_failed_ticks=args.max_failed_ticks)
+                    body_pose_file=args.body_pose_file, max_failed_ticks=args.max_failed_ticks,
+                    **({} if args.watchdog_s is None else {"watchdog_s": args.watchdog_s}))
     summary = _hardware_fault(lambda: run_robot(cfg, _weights(args.weights)))
     if isinstance(summary, int):
         return summary

@@ -1,6 +1,7 @@
 """Docs that run: every ``locoadapt ...`` command of the README's "Running on the real
 MORF" section and of docs/real_robot.md, executed against the emulator (the port, the
-calibration file and the log path substituted, and a run's ``--max-failed-ticks`` raised),
+calibration file and the log path substituted, and a run's ``--max-failed-ticks`` and
+``--watchdog-s`` raised),
 in the order the docs give them. A new
 command in those texts is picked up by the extraction; one that cannot run fails here."""
 
@@ -98,7 +99,7 @@ def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatc
             # machine can stall (tests/conftest.py BUS_STALL_S); the docs' commands are
             # checked for what they do, not for the loop's timing
             if "dynamixel" in argv:
-                argv += ["--max-failed-ticks", str(stall_ticks(60))]
+                argv += ["--max-failed-ticks", str(stall_ticks(60)), "--watchdog-s", "1"]
         if argv[:2] == ["servo", "calibrate"]:
             poses.clear()
         code = main(argv)

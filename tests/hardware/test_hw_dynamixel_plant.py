@@ -216,8 +216,11 @@ def test_a_servo_that_stops_answering(emulator):
             for _ in range(10):
                 plant.step((STAND + 0.3)[None])  # ignored while holding
                 assert emulator.goal_counts() == held
-    assert messages[0] == ("locoadapt: servo 9 (lh_ft): no status packet (timeout) for 3 "
-                           "consecutive ticks: holding the last good targets")
+    # the first culprit is named; a stalled pseudo-terminal (tests/conftest.py BUS_STALL_S)
+    # may add "(then also servo N)" for another servo late in the same streak
+    assert messages[0].startswith("locoadapt: servo 9 (lh_ft): no status packet (timeout) "
+                                  "for 3 consecutive ticks")
+    assert messages[0].endswith(": holding the last good targets")
     assert str(info.value).startswith("servo 9 (lh_ft): no status packet (timeout) for 3 "
                                       "consecutive ticks; still in the safe state 0.3 s later: "
                                       "torque turned off")

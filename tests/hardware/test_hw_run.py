@@ -44,7 +44,8 @@ def test_bus_run_tracks_the_servo_model_driven_directly(make_emulator, tmp_path,
     emu = make_emulator(time_scale=1.0)
     bus = run_robot(RunConfig(backend="dynamixel", controller=fixed, port=emu.port,
                               seconds=10, time_scale=1.0, latency_timer_ms=2,
-                              log=tmp_path / "bus.csv", max_failed_ticks=stall_ticks(60)),
+                              log=tmp_path / "bus.csv", max_failed_ticks=stall_ticks(60),
+                              watchdog_s=1.0),
                     weights)
     assert set(emu.torque_enabled().values()) == {False}            # torque ends off
     direct = run_robot(RunConfig(backend="servo-model", controller=fixed, seconds=10,

@@ -383,7 +383,8 @@ def test_run_with_fix_writes_the_settings_and_walks(make_emulator, capsys, stall
     with pytest.raises(UserError, match="return_delay_time"):
         DynamixelPlant(DynamixelConfig(emu.port), log=lambda line: None).reset()
     cfg = RunConfig(backend="dynamixel", controller=FIXED, port=emu.port, seconds=0.5,
-                    latency_timer_ms=16, fix=True, max_failed_ticks=stall_ticks(60))
+                    latency_timer_ms=16, fix=True, max_failed_ticks=stall_ticks(60),
+                    watchdog_s=1.0)
     assert run_robot(cfg, load_shipped())["safe_state"] == "ok"
     assert "return_delay_time is 250 (500 us per reply), expected 0: fixed" in \
         capsys.readouterr().err
