@@ -474,8 +474,9 @@ def _add_sweep_parser(sub) -> None:
                     help="local: configurations side by side (0 = one per core)")
     sw.add_argument("--threads", type=_non_negative_int, default=0,
                     help="local: threads per worker (0 = the cores shared out)")
-    sw.add_argument("--actors-per-node", type=_positive_int, default=1,
-                    help="ray: worker actors per node (they share the node's CPUs)")
+    sw.add_argument("--actors-per-node", type=_non_negative_int, default=0,
+                    help="ray: worker actors per node, sharing its CPUs (0 = one per CPU, "
+                    "as the local back end's one worker per core)")
     sw.add_argument("--no-plots", action="store_true", help="skip plots/")
 
 

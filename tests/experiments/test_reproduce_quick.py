@@ -36,6 +36,12 @@ def test_reproduce_quick(tmp_path, capsys):
     for fig in ("fig4.png", "course/fig3_dil.png"):
         assert (out / fig).stat().st_size > 10_000
     assert "using the shipped weights" in capsys.readouterr().out
+    timing = json.loads((out / "timing.json").read_text())
+    names = [p["phase"] for p in timing["phases"]]
+    assert [n.split(" (")[0] for n in names if n.startswith("course:")] == [
+        "course: 0.30 Hz", "course: DIL", "course: 1.60 Hz", "course: matched"]
+    assert all(p["wall_s"] > 0 and p["cpu_s"] >= 0 for p in timing["phases"])
+    assert "## Where the time goes" in report and names[0] in report
     table = json.loads((out / "claims.json").read_text())
     assert len(table["claims"]) == 9 and all(r["verdict"] in st.VERDICTS
                                              for r in table["claims"])

@@ -24,6 +24,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import time
@@ -37,6 +38,7 @@ import numpy as np
 from locoadapt.control.cpg import hz_to_phi
 from locoadapt.control.dil import DualIntegralLearner
 from locoadapt.errors import UserError
+from locoadapt.experiments import phases
 from locoadapt.experiments import stats as st
 from locoadapt.experiments.course import (
     COURSE,
@@ -52,6 +54,7 @@ from locoadapt.experiments.course import (
     summarize,
     write_outputs,
 )
+from locoadapt.experiments.phases import PhaseClock
 from locoadapt.io import save_figure, save_json_atomic, write_text_atomic
 from locoadapt.learn.weights import WeightSet, load_shipped, merge_learned, shipped_weights_dir
 from locoadapt.robots.calibration import calibration_lines
@@ -245,10 +248,11 @@ def scaled_variation(variation: Variation, scale: float) -> Variation:
 def run_controllers(weights: WeightSet, layout: CourseLayout, trials: int, seed: int,
                     variation: Variation, threads: int, variant: Variant | None = None,
                     progress: bool = True,
-                    physics_timestep_s: float | None = None) -> dict[str, CourseRun]:
+                    physics_timestep_s: float | None = None,
+                    clock: PhaseClock | None = None) -> dict[str, CourseRun]:
     """The paper's three controllers, then the DIL's frequency-matched one, on ``layout``
     with the same seed (trial i = the same robot for all four), optionally in a
-    sensitivity ``variant``."""
+    sensitivity ``variant``; each controller's trials a phase of ``clock``."""
     build = None
     if variant is not None:
         seed += variant.seed_offset
@@ -258,11 +262,14 @@ def run_controllers(weights: WeightSet, layout: CourseLayout, trials: int, seed:
     runs: dict[str, CourseRun] = {}
 
     def one(controller: ControllerSpec) -> None:
-        runs[controller.label] = run_course(
-            CourseConfig(controller=controller, trials=trials, seed=seed, variation=variation,
-                         threads=threads, physics_timestep_s=physics_timestep_s),
-            weights, layout, progress=progress,
-            build_model=build)
+        with clock.phase(f"course: {controller.label} ({trials} trials)") if clock \
+                else contextlib.nullcontext():
+            runs[controller.label] = run_course(
+                CourseConfig(controller=controller, trials=trials, seed=seed,
+                             variation=variation, threads=threads,
+                             physics_timestep_s=physics_timestep_s),
+                weights, layout, progress=progress,
+                build_model=build)
 
     for controller in CONTROLLERS:
         one(controller)
@@ -597,8 +604,9 @@ def reproduce(cfg: ReproduceConfig) -> Path:
 
     out = cfg.out
     t0 = time.perf_counter()
+    clock = PhaseClock()
     if cfg.learn:
-        weights = learn_all(out, cfg.quick, cfg.threads)
+        weights = learn_all(out, cfg.quick, cfg.threads, clock)
         source = f"learned in this run ({out}/learn-*)"
         learn_dirs = [out / f"learn-{t.name}" for t in learning_order()]
     else:
@@ -609,22 +617,29 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     trials = cfg.n_trials
     layout = quick_course() if cfg.quick else default_course()
     runs = run_controllers(weights, layout, trials, cfg.seed, cfg.variation, cfg.threads,
-                           physics_timestep_s=cfg.physics_timestep_s)
-    write_outputs(out / "course", runs, layout)
+                           physics_timestep_s=cfg.physics_timestep_s, clock=clock)
+    with clock.phase("course outputs (tables, figures, replay)"):
+        write_outputs(out / "course", runs, layout)
     from locoadapt.experiments import delay
 
-    delay.write(out / "delay", delay.measure(weights.robot))   # from the servos' response
+    with clock.phase("servo delay (measured response)"):
+        delay.write(out / "delay", delay.measure(weights.robot))   # from the servos' response
     data = collect(runs)
     save_json_atomic(out / "data.json", {"key": _variant_key(cfg, layout, Variant("base")),
                                          "data": data})
-    sens = sensitivity(cfg, weights, layout, out) if cfg.sensitivity else None
+    with clock.phase(f"sensitivity ({len(cfg.variants)} variants)") if cfg.sensitivity \
+            else contextlib.nullcontext():
+        sens = sensitivity(cfg, weights, layout, out) if cfg.sensitivity else None
     from locoadapt.experiments.plots_course import fig4_bars
 
     with deferred_interrupts():
-        fig4_bars(out / "fig4.png", {c.label: data["summary"][c.label] for c in CONTROLLERS},
-                  {c.metric: c.phases[0] for c in PAPER_CLAIMS
-                   if not (c.calibrated or c.drops or c.rates)})
-        fig2 = _learning_figures(out, learn_dirs)
+        with clock.phase("figures and report"):
+            fig4_bars(out / "fig4.png",
+                      {c.label: data["summary"][c.label] for c in CONTROLLERS},
+                      {c.metric: c.phases[0] for c in PAPER_CLAIMS
+                       if not (c.calibrated or c.drops or c.rates)})
+            fig2 = _learning_figures(out, learn_dirs)
+        save_json_atomic(out / "timing.json", clock.to_json())
         return write_report(out, data, cfg, weights.robot, source,
                             time.perf_counter() - t0, fig2, sens)
 
@@ -649,6 +664,9 @@ def write_report(out: Path, data: Mapping[str, Any], cfg: ReproduceConfig, robot
                            table)
     report += "\n".join(["", "## Calibrations (not reproductions)", "",
                           *calibration_lines(robot.calibrations), ""])
+    timing = out / "timing.json"                # written by reproduce (kept by a rejudge)
+    if timing.exists():
+        report += "\n".join(["", *phases.render(json.loads(timing.read_text()))])
     measured = out / "delay" / "delay.json"     # written by reproduce (absent: rejudge only)
     if measured.exists():
         from locoadapt.experiments import delay
@@ -899,18 +917,26 @@ def dil_rise_bound_s(robot_dil, control_rate_hz: float, start_hz: float = 0.30,
     return float("nan")
 
 
-def learn_all(out: Path, quick: bool, threads: int) -> WeightSet:
+def learn_all(out: Path, quick: bool, threads: int,
+              clock: PhaseClock | None = None) -> WeightSet:
     """Learn the base (walk), then each module's task (steer, climb) on the frozen base
-    (:func:`~locoadapt.tasks.learning_order`); return the combined weights."""
+    (:func:`~locoadapt.tasks.learning_order`); return the combined weights. Each task is a
+    phase of ``clock``."""
     from locoadapt.experiments.learn import LearnConfig, run_learning
 
+    clock = clock or PhaseClock()
     kw = dict(iterations=3, rollouts=4, runs=1) if quick else {}
     base_task, *module_tasks = learning_order()
-    base = run_learning(LearnConfig(task=base_task.name, **kw), out / f"learn-{base_task.name}",
-                        threads)
+
+    def learn(cfg: LearnConfig):
+        c = cfg
+        with clock.phase(f"learn {c.task} ({c.runs} runs x {c.iterations} iterations x "
+                         f"{c.rollouts} rollouts)"):
+            return run_learning(cfg, out / f"learn-{cfg.task}", threads)
+
+    base = learn(LearnConfig(task=base_task.name, **kw))
     base_path = str(out / f"learn-{base_task.name}" / "weights.json")
-    learned = [(t.learns, run_learning(LearnConfig(task=t.name, base=base_path, **kw),
-                                       out / f"learn-{t.name}", threads))
+    learned = [(t.learns, learn(LearnConfig(task=t.name, base=base_path, **kw)))
                for t in module_tasks]
     combined = merge_learned(base, learned)
     combined.meta = {"task": "combined", "created_by": "locoadapt reproduce --learn"}

@@ -74,11 +74,12 @@ class Backend(Protocol):
 
 
 def make_backend(name: str = "local", *, ray_address: str | None = None, workers: int = 0,
-                 threads: int = 0, actors_per_node: int = 1) -> Backend:
+                 threads: int = 0, actors_per_node: int = 0) -> Backend:
     """The back end ``name``: ``local`` (``workers`` processes, 0 = one per core, with
     ``threads`` threads each, 0 = the cores shared out), or ``ray`` on the runtime at
     ``ray_address`` (``auto``: a local runtime, or the one already running on this machine;
-    else a cluster address such as ``HOST:6379``) with ``actors_per_node`` actors per node."""
+    else a cluster address such as ``HOST:6379``) with ``actors_per_node`` actors per node
+    (0: one per CPU of the node)."""
     if name == "local":
         from locoadapt.parallel.local import LocalBackend
 

@@ -1,7 +1,8 @@
 """The ``ray`` back end (extra ``locoadapt[ray]``): one long-lived actor per node.
 
-Each node of the Ray runtime gets ``actors_per_node`` (default 1) :class:`~locoadapt.
-parallel.worker.Worker` actors that reserve the node's CPUs between them and own batch
+Each node of the Ray runtime gets ``actors_per_node`` (default 0: one per CPU, as the
+local back end runs one worker process per core) :class:`~locoadapt.parallel.worker.Worker`
+actors that reserve the node's CPUs between them and own batch
 simulations on those cores (so nothing else Ray schedules competes with them). Sweep jobs
 (a configuration and its seeds; metrics back, never time series) go to the actors with at
 most ``slots + 1`` in flight per actor: ``slots`` running (default one, batched on all the
@@ -133,14 +134,15 @@ class RayBackend:
 
     name = "ray"
 
-    def __init__(self, address: str = "auto", actors_per_node: int = 1,
+    def __init__(self, address: str = "auto", actors_per_node: int = 0,
                  slots_per_actor: int = 1, max_attempts: int = MAX_ATTEMPTS):
-        """``slots_per_actor``: jobs an actor runs at once (0: one per core)."""
+        """``actors_per_node``: actors on each node (0: one per CPU); ``slots_per_actor``:
+        jobs an actor runs at once (0: one per core)."""
         ray = import_ray()
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-        if actors_per_node < 1 or slots_per_actor < 0:
-            raise ValueError("actors_per_node must be >= 1 and slots_per_actor >= 0")
+        if actors_per_node < 0 or slots_per_actor < 0:
+            raise ValueError("actors_per_node and slots_per_actor must be >= 0")
         self.ray = ray
         self.max_attempts = max_attempts
         self.started_runtime = False
@@ -162,8 +164,9 @@ class RayBackend:
             cpus = int(node.get("Resources", {}).get("CPU", 0))
             if not node.get("Alive") or cpus < 1:
                 continue
-            per = max(1, cpus // actors_per_node)
-            for _ in range(min(actors_per_node, cpus)):
+            n_actors = min(actors_per_node or cpus, cpus)
+            per = max(1, cpus // n_actors)
+            for _ in range(n_actors):
                 slots = slots_per_actor or per
                 self.actors.append(remote.options(
                     num_cpus=per, max_restarts=ACTOR_MAX_RESTARTS, max_task_retries=0,
