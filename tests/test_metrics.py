@@ -310,3 +310,34 @@ def test_shape_errors_name_the_field():
         M.height_error(np.zeros(5), 0.1)
     with pytest.raises(ValueError, match="desired_height_m"):
         M.height_error(np.zeros((2, 5)), [0.1, 0.2, 0.3])
+
+
+def test_per_tick_figures_of_a_row_do_not_depend_on_the_batch_or_its_layout():
+    """A rollout's power differed in its last digit between a batch of 3 and a batch of 1
+    (found at 1/960 s by ``tests/test_batch_independence.py``): MuJoCo's batch arrays,
+    sliced by joint, come out in Fortran order, and numpy sums a strided axis in another
+    order than a contiguous one. Every per-tick reduction over joints must give each row
+    the bits it gets alone."""
+    from locoadapt.robots.morf import MORF
+
+    rng = np.random.default_rng(11)
+    motor = MORF.servo.motor_model
+    n, j = 5, 18
+    figures = {
+        "mechanical": lambda t, w: M.mechanical_power(t, w),
+        "electrical": lambda t, w: M.electrical_power(t, w, motor),
+        "tracking": lambda t, w: M.joint_tracking_error(t, w),
+        **{k: (lambda t, w, k=k: M.power_terms(t, w, motor)[k])
+           for k in ("mechanical_w", "copper_w", "gear_w", "unrecovered_w", "electrical_w")},
+    }
+    differ = {k: 0 for k in figures}
+    for _ in range(200):
+        tau = np.asfortranarray(rng.normal(0, 0.5, (n, j)))
+        omega = np.asfortranarray(rng.normal(0, 3.0, (n, j)))
+        assert not tau.flags.c_contiguous
+        for k, f in figures.items():
+            whole = f(tau, omega)
+            alone = np.array([f(tau[i:i + 1].copy(), omega[i:i + 1].copy())[0]
+                              for i in range(n)])
+            differ[k] += int(not np.array_equal(whole, alone))
+    assert differ == {k: 0 for k in figures}

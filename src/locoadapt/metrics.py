@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from locoadapt.angles import wrap_angle
+from locoadapt.control.rowmath import ordered_sum
 
 #: Instability cap of the paper ("limited at 8"), in the mixed unit deg^2 + cm^2.
 INSTABILITY_CAP = 8.0
@@ -62,6 +63,17 @@ WORST: MappingProxyType[str, float] = MappingProxyType(
 
 
 # ---------------------------------------------------------------------- validation helpers
+
+def joint_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over the last (joint) axis in index order, ``(..., J) -> (...)``, whatever the
+    array's memory layout: numpy sums a contiguous axis pairwise but a strided one (an
+    ``(n, J)`` array in Fortran order, as MuJoCo's batch arrays come sliced) one element
+    after another, so the last digit of a row would change with the number of rows beside
+    it (a rollout's power differed between a batch of 3 and a batch of 1; see
+    :mod:`locoadapt.control.rowmath`)."""
+    x = np.asarray(x, dtype=np.float64)
+    return ordered_sum(np.moveaxis(x, -1, 0))
+
 def _arr(x: object, name: str, ndim: int, dtype: type = np.float64) -> np.ndarray:
     a = np.asarray(x, dtype=dtype)
     if a.ndim != ndim or any(s == 0 for s in a.shape):
@@ -342,7 +354,7 @@ def mechanical_power(torque: np.ndarray, joint_velocity: np.ndarray) -> np.ndarr
     omega = np.asarray(joint_velocity, dtype=np.float64)
     if tau.shape != omega.shape:
         raise ValueError(f"metrics: torque {tau.shape} and joint_velocity {omega.shape} differ")
-    return np.sum(np.abs(tau * omega), axis=-1)
+    return joint_sum(np.abs(tau * omega))
 
 
 @dataclass(frozen=True)
@@ -422,11 +434,11 @@ def power_terms(torque: np.ndarray, joint_velocity: np.ndarray, motor: MotorMode
     supply = copper + emf * current               # u V I per joint
     mech = tau * omega
     standby = np.full(tau.shape[:-1], motor.standby_power_w(tau.shape[-1]))
-    return {"mechanical_w": mech.sum(axis=-1), "copper_w": copper.sum(axis=-1),
-            "gear_w": (emf * current - mech).sum(axis=-1),
-            "unrecovered_w": np.maximum(-supply, 0.0).sum(axis=-1),
+    return {"mechanical_w": joint_sum(mech), "copper_w": joint_sum(copper),
+            "gear_w": joint_sum(emf * current - mech),
+            "unrecovered_w": joint_sum(np.maximum(-supply, 0.0)),
             "standby_w": standby,
-            "electrical_w": np.maximum(supply, 0.0).sum(axis=-1) + standby}
+            "electrical_w": joint_sum(np.maximum(supply, 0.0)) + standby}
 
 
 def electrical_power(torque: np.ndarray, joint_velocity: np.ndarray, motor: MotorModel,
@@ -446,7 +458,7 @@ def electrical_power(torque: np.ndarray, joint_velocity: np.ndarray, motor: Moto
     """
     tau, _, current, emf = _motor_state(torque, joint_velocity, motor, current_a, back_emf_v)
     per_joint = np.maximum(current * (current * motor.resistance_ohm + emf), 0.0)
-    total = np.sum(per_joint, axis=-1)
+    total = joint_sum(per_joint)
     return total + motor.standby_power_w(tau.shape[-1]) if standby else total
 
 
@@ -461,7 +473,7 @@ def joint_tracking_error(commanded: np.ndarray, measured: np.ndarray) -> np.ndar
     m = np.asarray(measured, dtype=np.float64)
     if c.shape != m.shape:
         raise ValueError(f"metrics: commanded {c.shape} and measured {m.shape} differ")
-    return np.mean(np.abs(c - m), axis=-1)
+    return joint_sum(np.abs(c - m)) / c.shape[-1]
 
 
 def cost_of_transport(

@@ -118,11 +118,15 @@ def test_walking_robot_energy_balance_and_cot_with_and_without_standby():
     dt = MORF.control_period_s
     terms = metrics.power_terms(tau, omega, s.motor_model, current, ke * omega)
     e = {k: v.sum(axis=1) * dt for k, v in terms.items()}
-    gear = np.sum((ke - kt) * current * omega, axis=-1).sum(axis=1) * dt
+    gear_w = np.sum((ke - kt) * current * omega, axis=-1)
+    gear = gear_w.sum(axis=1) * dt
     balance = e["mechanical_w"] + e["copper_w"] + gear + e["unrecovered_w"] + e["standby_w"]
     electrical = rec["electrical_power_w"].sum(axis=1) * dt
     np.testing.assert_allclose(electrical, balance, rtol=0.01)
-    assert np.all(e["copper_w"] > 0.05 * electrical) and np.all(gear > 0)
+    # every term does work: a balance of zeros would prove nothing (the gear term is signed:
+    # a back-driven joint returns (Ke - Kt) I omega < 0, so its size is what counts)
+    assert np.all(e["copper_w"] > 0.05 * electrical)
+    assert np.all(np.abs(gear_w).sum(axis=1) * dt > 0.01 * electrical)
     m = res.metrics
     standby = s.motor_model.standby_power_w(MORF.n_joints)
     np.testing.assert_allclose(m["mean_electrical_power_w"] - m["mean_motor_power_w"], standby)

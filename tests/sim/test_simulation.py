@@ -16,7 +16,11 @@ def model():
 
 
 def test_config_validation(model):
-    assert BatchSimulation(model, 1, MORF).timing.substeps == 8
+    # the robot's timestep (1/960 s, 16 substeps a 60 Hz tick) and an override
+    assert BatchSimulation(model, 1, MORF).timing.substeps == \
+        round(1 / (MORF.control_rate_hz * MORF.physics_timestep_s))
+    assert BatchSimulation(model, 1, MORF, SimulationConfig(physics_timestep_s=1 / 480)
+                           ).timing.substeps == 8
     with pytest.raises(ValueError, match="divide"):
         BatchSimulation(model, 1, MORF, SimulationConfig(physics_timestep_s=1 / 500))
     with pytest.raises(ValueError):

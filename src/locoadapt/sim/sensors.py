@@ -7,7 +7,7 @@ recorder and every metric keep the true readings.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -60,6 +60,15 @@ class Observation:
     foot_speed_horizontal: np.ndarray | None = None
     motor_current_a: np.ndarray | None = None
     motor_back_emf_v: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        # C order whatever the source's layout (MuJoCo's batch arrays sliced by column
+        # come out in Fortran order): a reduction over a row's joints or legs then runs in
+        # the same order for any batch size.
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray) and not v.flags.c_contiguous:
+                setattr(self, f.name, np.ascontiguousarray(v))
 
 
 @dataclass(frozen=True)
