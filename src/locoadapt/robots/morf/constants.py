@@ -158,7 +158,10 @@ back_emf_damping_nms_per_rad = (torque_constant_nm_per_a * back_emf_constant_vs_
 
 # --- control -----------------------------------------------------------------------
 control_rate_hz = 60.0
-physics_timestep_s = 1.0 / 480.0
+physics_timestep_s = 1.0 / 960.0
+"""16 substeps a 60 Hz tick: the cheapest timestep whose figures stay within 5% (or their
+noise floor) of the converged 1/1920 s reference (``locoadapt convergence-study``, issue
+16; 1/480 s moved the slip distance at 0.30 Hz by 8.4% and the tilt at 1.1 Hz by 14%)."""
 learning_frequency_hz = 0.30
 command_delay_steps = 1
 """One control tick between computing a command and the servo receiving it (ROS latency)."""

@@ -2,7 +2,7 @@
      and regenerate, do not edit by hand. Sign conventions: see constants.py. -->
 <mujoco model="morf">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0020833333" integrator="implicitfast" cone="elliptic"
+  <option timestep="0.0010416667" integrator="implicitfast" cone="elliptic"
           impratio="10"/>
   <default>
     <joint type="hinge" damping="0.854167"
