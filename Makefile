@@ -55,7 +55,8 @@ lock: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py
 
-# Relearn the shipped weights with the paper's protocol (about 20 min on 2 cores).
+# Relearn the shipped weights with the paper's protocol (33 min on 2 idle cores at 1/960 s:
+# walk 5.5, steer 10.9, climb 16.7 min, measured by `reproduce --learn`).
 weights: $(STAMP)
 	$(VENV)/bin/locoadapt learn walk --out runs/weights/walk
 	$(VENV)/bin/locoadapt learn steer --base runs/weights/walk --out runs/weights/steer

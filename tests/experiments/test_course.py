@@ -42,21 +42,24 @@ def test_dil_raises_frequency_from_learning_frequency(weights):
     assert d["filtered_error"][0, -60:].mean() < MORF_DIL.beta
 
 
+SETTLED_HZ = 1.2
+"""Where the DIL settles on a straight with the shipped weights (1.22 Hz on the course's,
+``reproduce``; the weights learned at 1/960 s)."""
+
+
 def test_dil_lowers_frequency_in_slow_motor_zone(weights):
-    """Started at 1.1 Hz (about where the shipped weights settle on a straight), the DIL
+    """Started at 1.2 Hz (about where the shipped weights settle on a straight), the DIL
     holds the frequency where the filtered error is beta; with 30% slower motors (from
-    0.5 m on) the error rises above beta and eq. 3 lowers the frequency, second by second
-    (measured: 0.96 vs 1.10 Hz after 30 s; filtered error 0.0241 vs 0.0209 rad over the
-    last 5 s)."""
-    cfg = CourseConfig(controller=ControllerSpec(adaptive=True, frequency_hz=1.1), trials=1,
-                       threads=1)
+    0.5 m on) the error rises above beta and eq. 3 lowers the frequency, second by second."""
+    cfg = CourseConfig(controller=ControllerSpec(adaptive=True, frequency_hz=SETTLED_HZ),
+                       trials=1, threads=1)
     slow = run_course(cfg, weights, straight(slow_from_m=0.5, seconds=30.0), progress=False)
     nominal = run_course(cfg, weights, straight(seconds=30.0), progress=False)
     in_zone = slow["motor_performance"][0] < 1.0
     assert in_zone.any()
     f_slow, f_nom = slow["frequency_hz"][0], nominal["frequency_hz"][0]
     assert f_slow[-1] < f_nom[-1] - 0.1
-    assert abs(f_nom[-1] - 1.1) < 0.05                                  # settled
+    assert abs(f_nom[-1] - SETTLED_HZ) < 0.05                           # settled
     err_slow = slow["filtered_error"][0, -300:].mean()
     err_nom = nominal["filtered_error"][0, -300:].mean()
     assert err_nom == pytest.approx(MORF_DIL.beta, rel=0.1)

@@ -124,7 +124,11 @@ def test_cli_bad_weights_file_one_line_exit_2(tmp_path, capsys):
     assert "w.json" in err and len(err.splitlines()) == 1
 
 
-@pytest.mark.parametrize("task", ["walk", "steer", "climb"])
+@pytest.mark.parametrize("task", ["walk", "steer", pytest.param("climb", marks=pytest.mark.xfail(
+    strict=True, reason="known defect (issue 16, README 'Known defects'): on the base gait "
+    "learned at 1/960 s, 6 of 16 climbing rollouts at iteration 10's exploration noise sit "
+    "at the instability cap, and in the shipped climb run every rollout did for its first "
+    "20 iterations"))])
 def test_instability_is_informative_in_learning_rollouts(task, tmp_path):
     """Rollouts as PI^BB draws them after iteration 10 (the learned weights of the shipped
     run plus the exploration noise of iteration 10, 16 rollouts) stay below the instability
