@@ -169,9 +169,9 @@ system_delay_ticks = 4
 """The system delay Delta_S of the DIL's forward model and of the delayed tracking error,
 measured (``locoadapt servo-delay``, :mod:`locoadapt.experiments.delay`): MORF hanging in
 the air, every joint following a 0.15 rad sine command through the 60 Hz loop, the phase
-lag of the response is 3.62 / 3.48 / 3.46 / 3.51 / 3.61 / 3.90 ticks at 0.3 / 0.5 / 0.75 /
-1.0 / 1.25 / 1.6 Hz, mean 3.60, rounded to 4 (1 tick of command latency, the rest the
-servo's lag). ``tests/sim/test_delay.py`` re-measures it."""
+lag of the response is 3.66 / 3.51 / 3.49 / 3.54 / 3.63 / 3.93 ticks at 0.3 / 0.5 / 0.75 /
+1.0 / 1.25 / 1.6 Hz at 1/960 s, mean 3.63 (3.60 at 1/480 s), rounded to 4 (1 tick of
+command latency, the rest the servo's lag). ``tests/sim/test_delay.py`` re-measures it."""
 release_time_s = 1.0
 metrics_start_s = 1.3
 obstacle_threshold_m = 0.20
