@@ -12,10 +12,10 @@ drift of a machine shared with other work.
 - ``local``: the default, one worker process per core (1 thread each), configurations
   side by side; ``local 1 process``: one in-process worker on all cores (configurations
   one after another, each batched on every core, as ``locoadapt course`` runs).
-- ``ray``: the default, one actor per node (here one, with both CPUs) running one
-  configuration at a time on both cores; ``ray 2 slots``: that actor running two side by
-  side in threads; ``ray 2 actors``: two actors of one CPU each (side by side in
-  processes).
+- ``ray``: the default, one actor per CPU (here two of one CPU each, configurations side
+  by side in processes, as ``local``); ``ray 1 actor``: one actor per node (here one, with
+  both CPUs) running one configuration at a time on both cores (the default until issue
+  23); ``ray 2 slots``: that actor running two side by side in threads.
 
 Each sweep's wall time includes starting its workers (processes or actors); the Ray
 runtime's start is reported on its own (once per session or cluster). Throughput is also
@@ -98,8 +98,8 @@ def run(repeats: int = 3) -> dict:
                 first.ping_round_trip_s() * 1e3, 3)
             first.close()
             makers["ray"] = lambda: RayBackend()
-            makers["ray 2 slots"] = lambda: RayBackend(slots_per_actor=0)
-            makers["ray 2 actors"] = lambda: RayBackend(actors_per_node=2)
+            makers["ray 1 actor"] = lambda: RayBackend(actors_per_node=1)
+            makers["ray 2 slots"] = lambda: RayBackend(actors_per_node=1, slots_per_actor=0)
         try:
             for r in range(repeats):
                 order = list(makers.items())
