@@ -64,15 +64,6 @@ WORST: MappingProxyType[str, float] = MappingProxyType(
 
 # ---------------------------------------------------------------------- validation helpers
 
-def joint_sum(x: np.ndarray) -> np.ndarray:
-    """Sum over the last (joint) axis in index order, ``(..., J) -> (...)``, whatever the
-    array's memory layout: numpy sums a contiguous axis pairwise but a strided one (an
-    ``(n, J)`` array in Fortran order, as MuJoCo's batch arrays come sliced) one element
-    after another, so the last digit of a row would change with the number of rows beside
-    it (a rollout's power differed between a batch of 3 and a batch of 1; see
-    :mod:`locoadapt.control.rowmath`)."""
-    x = np.asarray(x, dtype=np.float64)
-    return ordered_sum(np.moveaxis(x, -1, 0))
 
 def _arr(x: object, name: str, ndim: int, dtype: type = np.float64) -> np.ndarray:
     a = np.asarray(x, dtype=dtype)
@@ -342,6 +333,17 @@ def heading_error(yaw: np.ndarray, target_yaw: np.ndarray | float) -> np.ndarray
 
 
 # ---------------------------------------------------------------------- comparison measures
+def joint_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over the last (joint) axis in index order, ``(..., J) -> (...)``, whatever the
+    array's memory layout: numpy sums a contiguous axis pairwise but a strided one (an
+    ``(n, J)`` array in Fortran order, as MuJoCo's batch arrays come sliced) one element
+    after another, so the last digit of a row would change with the number of rows beside
+    it (a rollout's power differed between a batch of 3 and a batch of 1; see
+    :mod:`locoadapt.control.rowmath`)."""
+    x = np.asarray(x, dtype=np.float64)
+    return ordered_sum(np.moveaxis(x, -1, 0))
+
+
 def mechanical_power(torque: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
     """Mechanical power per tick (W), ``(..., J) -> (...)``: sum over joints of
     |torque x angular velocity| (the paper's P, negative work counted as spent).

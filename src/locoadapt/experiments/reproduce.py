@@ -627,9 +627,10 @@ def reproduce(cfg: ReproduceConfig) -> Path:
     data = collect(runs)
     save_json_atomic(out / "data.json", {"key": _variant_key(cfg, layout, Variant("base")),
                                          "data": data})
-    with clock.phase(f"sensitivity ({len(cfg.variants)} variants)") if cfg.sensitivity \
-            else contextlib.nullcontext():
-        sens = sensitivity(cfg, weights, layout, out) if cfg.sensitivity else None
+    sens = None
+    if cfg.sensitivity:
+        with clock.phase(f"sensitivity ({len(cfg.variants)} variants)"):
+            sens = sensitivity(cfg, weights, layout, out)
     from locoadapt.experiments.plots_course import fig4_bars
 
     with deferred_interrupts():
@@ -929,9 +930,8 @@ def learn_all(out: Path, quick: bool, threads: int,
     base_task, *module_tasks = learning_order()
 
     def learn(cfg: LearnConfig):
-        c = cfg
-        with clock.phase(f"learn {c.task} ({c.runs} runs x {c.iterations} iterations x "
-                         f"{c.rollouts} rollouts)"):
+        with clock.phase(f"learn {cfg.task} ({cfg.runs} runs x {cfg.iterations} iterations "
+                         f"x {cfg.rollouts} rollouts)"):
             return run_learning(cfg, out / f"learn-{cfg.task}", threads)
 
     base = learn(LearnConfig(task=base_task.name, **kw))

@@ -1,4 +1,4 @@
-"""The ``ray`` back end (extra ``locoadapt[ray]``): one long-lived actor per node.
+"""The ``ray`` back end (extra ``locoadapt[ray]``): long-lived actors on every node.
 
 Each node of the Ray runtime gets ``actors_per_node`` (default 0: one per CPU, as the
 local back end runs one worker process per core) :class:`~locoadapt.parallel.worker.Worker`
