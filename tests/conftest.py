@@ -187,7 +187,9 @@ runnable in every sample of the stall, beside 7-11 other runnable tasks; the sam
 0.2 s was not enough: two later idle runs had stalls over 240 ms (the servos' bus
 watchdog tripped in a documented run). Such tests also set the watchdog above the stall
 (:data:`BUS_WATCHDOG_S`). The loop's timing is measured in benchmarks/bench_bus.py, not
-here."""
+here. Most emulated buses in tests are now sockets (tests/hardware/conftest.py
+``TEST_TRANSPORT``), which have no such worker; the allowance stays for the pty ones and
+for a loop that the machine itself stalls."""
 
 BUS_WATCHDOG_S = 1.0
 """The servos' bus watchdog (s) of the tests that allow :data:`BUS_STALL_S`."""

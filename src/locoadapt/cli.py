@@ -27,6 +27,7 @@ from typing import Any  # noqa: E402
 
 from locoadapt import budget, signals  # noqa: E402
 from locoadapt.errors import Interrupted, OutputError, UserError  # noqa: E402
+from locoadapt.hardware.transport import TRANSPORTS  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
@@ -337,7 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="log the body pose from this pose file (hardware backends; e.g. "
                     "written by `emulate --mode mujoco --pose-file`)")
 
-    em = sub.add_parser("emulate", help="an emulated Dynamixel bus on a pseudo-terminal")
+    em = sub.add_parser("emulate", help="an emulated Dynamixel bus on a pseudo-terminal "
+                        "(or a socket)")
     em.add_argument("--mode", choices=["servo", "mujoco"], default="servo",
                     help="joints moved by the servo model, or by the MuJoCo MORF (real time)")
     em.add_argument("--ids", type=_ids, default=None, help="servo IDs, default 1-18")
@@ -357,6 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
                     metavar="ID:NAME[@S]", help="hardware error bits NAME (overload, "
                     "overheating, voltage, shock, encoder; joined by +) on servo ID")
     em.add_argument("--seed", type=_non_negative_int, default=0)
+    em.add_argument("--transport", choices=sorted(TRANSPORTS), default="pty",
+                    help="pty: a serial port for any program; socket: a Unix socket that "
+                    "locoadapt's commands open, no kernel worker thread in the replies' path")
     em.add_argument("--return-delay-time", type=_non_negative_int, default=0,
                     help="Return Delay Time(9) of every servo (2 us units; factory 250)")
     em.add_argument("--pose-file", type=_file_path, default=None,
@@ -1324,7 +1329,7 @@ def _emulate(args: argparse.Namespace) -> int:
                    wire_timing=args.wire_timing, drop=args.drop, corrupt=args.corrupt,
                    delay_ms=args.delay_ms, fault_ids=args.fault_ids, silent=args.silent,
                    hw_errors=args.hw_error, seed=args.seed,
-                   return_delay_time=args.return_delay_time,
+                   return_delay_time=args.return_delay_time, transport=args.transport,
                    pose_file=None if args.pose_file is None else str(args.pose_file))
 
 

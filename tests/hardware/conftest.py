@@ -28,13 +28,23 @@ def raw_sdk_timeouts(monkeypatch):
     monkeypatch.setattr(ph, "LATENCY_TIMER", RAW_SDK_LATENCY_MS)
 
 
+TEST_TRANSPORT = "socket"
+"""The emulated buses' transport in tests (:mod:`locoadapt.hardware.transport`), unless a
+test asks for the pty (the plain SDK ``PortHandler``, a port speed, the ``emulate``
+command). A pty's bytes wait on a kernel worker thread that the tests' ``SCHED_RR`` does not
+reach: in the whole suite beside two CPU burners a reply missed its ~6-10 ms packet timeout
+(a retry too many, a second servo silent) in 1 of 6 fresh runs at ``b933c5d``. A socket
+hands the bytes over in the writer's system call."""
+
+
 @pytest.fixture
 def make_emulator():
     """Factory: ``make_emulator(**EmulatorConfig fields)`` -> a started emulator, stopped
-    after the test."""
+    after the test (on :data:`TEST_TRANSPORT` unless ``transport`` is given)."""
     started = []
 
     def make(**kwargs) -> BusEmulator:
+        kwargs.setdefault("transport", TEST_TRANSPORT)
         emu = BusEmulator(EmulatorConfig(**kwargs)).start()
         started.append(emu)
         return emu
@@ -49,6 +59,13 @@ def make_emulator():
 def emulator(make_emulator) -> BusEmulator:
     """A servo-mode emulator of 18 XM430s, IDs 1..18, real time."""
     return make_emulator()
+
+
+@pytest.fixture
+def pty_emulator(make_emulator) -> BusEmulator:
+    """:func:`emulator` on a pseudo-terminal: a serial port that any program opens (the
+    plain SDK ``PortHandler``)."""
+    return make_emulator(transport="pty")
 
 
 class LineReader:

@@ -19,7 +19,9 @@ pytest.importorskip("dynamixel_sdk")
 TEST_LATENCY_MS = 2.0
 """The SDK's latency figure in tests: a lost reply costs about 6 ms (ping) to 10 ms (sync
 read of 18 servos) instead of about 38 ms, so one retry still starts within 75 % of a
-60 Hz tick, with some margin for a loaded machine."""
+60 Hz tick, with some margin for a loaded machine. The buses here are sockets
+(tests/hardware/conftest.py ``TEST_TRANSPORT``): on a pty a stall of the kernel's worker
+thread outlasted such a timeout on a loaded machine."""
 from locoadapt.errors import UserError  # noqa: E402
 from locoadapt.hardware import _robot  # noqa: E402
 from locoadapt.hardware import control_table as ct  # noqa: E402
@@ -145,9 +147,10 @@ def test_calibration_that_does_not_match_the_robot(emulator):
     assert "calibration does not match" in msg
 
 
-def test_servo_in_the_wrong_operating_mode(emulator, raw_sdk_timeouts):
+def test_servo_in_the_wrong_operating_mode(pty_emulator, raw_sdk_timeouts):
     import dynamixel_sdk as sdk
 
+    emulator = pty_emulator
     port = sdk.PortHandler(emulator.port)
     port.openPort()
     results = []

@@ -319,7 +319,7 @@ def test_kill_9_of_the_run_and_its_guardian_trips_every_servos_bus_watchdog(make
     as the e-manual describes)."""
     import dynamixel_sdk as sdk
 
-    emu = make_emulator()
+    emu = make_emulator(transport="pty")    # the plain SDK PortHandler below
     proc, guardian = _walking_run(emu, until)
     try:
         assert all(emu.read_entry(i, ct.BUS_WATCHDOG) == round(WATCHDOG_S / 0.02)
@@ -355,7 +355,7 @@ def test_wrong_return_delay_time_and_operating_mode_found_and_fixed(make_emulato
                                                                    until, raw_sdk_timeouts):
     import dynamixel_sdk as sdk
 
-    emu = make_emulator(return_delay_time=250)
+    emu = make_emulator(return_delay_time=250, transport="pty")
     port = sdk.PortHandler(emu.port)
     assert port.openPort()
     # a reply can miss the SDK's timeout on a loaded machine: write until it is confirmed
@@ -454,7 +454,7 @@ def test_servo_calibrate_refuses_a_joint_that_did_not_move(emulator, tmp_path):
 
 
 def test_scan_all_bauds_finds_servos_shipped_at_57600(make_emulator, capsys):
-    emu = make_emulator(baud=57_600)
+    emu = make_emulator(baud=57_600, transport="pty")    # a port speed
     assert main(["servo", "scan", "--port", emu.port]) == 1
     assert capsys.readouterr().out.startswith("0 servo(s)")
     assert main(["servo", "scan", "--port", emu.port, "--all-bauds"]) == 0

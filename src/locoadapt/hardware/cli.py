@@ -298,13 +298,13 @@ def emulate(mode: str = "servo", ids: Sequence[int] | None = None, *, baud: int 
             silent: Sequence[tuple[int, float]] = (),
             hw_errors: Sequence[tuple[int, str, float]] = (), seed: int = 0,
             return_delay_time: int = 0, pose_file: str | None = None,
-            out=None, stop: threading.Event | None = None) -> int:
+            transport: str = "pty", out=None, stop: threading.Event | None = None) -> int:
     """Start the bus emulator, print its port on one line, serve until Ctrl-C (or ``stop``).
 
     ``silent``: (id, after_s) servos that stop answering; ``hw_errors``: (id, name,
     after_s) with ``name`` one of overload, overheating, voltage, shock, encoder (several
     joined by '+'); ``pose_file``: the pose file the ``mujoco`` mode publishes the body
-    pose to.
+    pose to; ``transport``: a name in :data:`~locoadapt.hardware.transport.TRANSPORTS`.
     """
     from locoadapt.hardware.emulator import DEFAULT_IDS, EmulatorConfig, FaultConfig, serve
 
@@ -325,7 +325,8 @@ def emulate(mode: str = "servo", ids: Sequence[int] | None = None, *, baud: int 
                              hardware_errors=tuple(hw), seed=seed)
         config = EmulatorConfig(mode=mode, ids=tuple(ids) if ids else DEFAULT_IDS, baud=baud,
                                 time_scale=time_scale, wire_timing=wire_timing, faults=faults,
-                                return_delay_time=return_delay_time, pose_file=pose_file)
+                                return_delay_time=return_delay_time, pose_file=pose_file,
+                                transport=transport)
     except ValueError as err:
         raise UserError(f"emulate: {err}") from None
     return serve(config, out=out, stop=stop)

@@ -84,6 +84,7 @@ from locoadapt.hardware.plant import (
 )
 from locoadapt.hardware.preflight import run_preflight
 from locoadapt.hardware.safety import WATCHDOG_S, HardwareFault, watchdog_units
+from locoadapt.hardware.transport import SocketSerial, is_socket
 
 try:  # the 'hardware' extra
     import dynamixel_sdk as sdk
@@ -176,7 +177,8 @@ def port_class():
         def setupPort(self, cflag_baud):  # noqa: N802 (SDK name)
             self._in_setup = True   # the SDK closes and reopens: the lock stays
             try:
-                ok = super().setupPort(cflag_baud)
+                ok = (self._setup_socket() if is_socket(self.port_name)
+                      else super().setupPort(cflag_baud))
             finally:
                 self._in_setup = False
             if ok and self.read_block_s > 0:
@@ -184,6 +186,17 @@ def port_class():
             if ok:
                 _exclusive(self.ser.fileno(), True)
             return ok
+
+        def _setup_socket(self) -> bool:
+            """The SDK's ``setupPort`` with :class:`~locoadapt.hardware.transport.
+            SocketSerial` in place of ``serial.Serial`` (an emulated bus's socket)."""
+            if self.is_open:
+                self.closePort()
+            self.ser = SocketSerial(self.port_name, self.baudrate, timeout=0)
+            self.is_open = True
+            self.ser.reset_input_buffer()
+            self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+            return True
 
         def closePort(self):  # noqa: N802 (SDK name)
             try:
@@ -230,13 +243,19 @@ class PortLock:
 
         self.port = port
         self._fd = -1
-        try:
-            self._fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        except OSError as err:
-            raise UserError(f"cannot open serial port {port}: {_one_line(err)}") from None
         real = os.path.realpath(port)
         self.note = Path(tempfile.gettempdir()) / (
             "locoadapt-port" + real.replace("/", "_") + ".holder")
+        # a socket (an emulated bus) cannot be opened as a file: its lock is a file beside
+        # the holder's note
+        self._lock_file = str(self.note.with_suffix(".lock")) if is_socket(port) else None
+        locked = self._lock_file or port
+        flags = os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK | (os.O_CREAT if self._lock_file
+                                                           else 0)
+        try:
+            self._fd = os.open(locked, flags, 0o600)
+        except OSError as err:
+            raise UserError(f"cannot open serial port {port}: {_one_line(err)}") from None
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -261,10 +280,12 @@ class PortLock:
         import os
 
         if self._fd >= 0:
-            try:
-                self.note.unlink()
-            except OSError:
-                pass
+            for path in (self.note, self._lock_file):
+                try:
+                    if path is not None:
+                        os.unlink(path)
+                except OSError:
+                    pass
             os.close(self._fd)
             self._fd = -1
 

@@ -1,7 +1,8 @@
 """A Dynamixel Protocol 2.0 bus of XM430-W350 servos, emulated on a pseudo-terminal.
 
-The emulator opens a pty (``os.openpty``, raw mode) and answers Protocol 2.0 instruction
-packets arriving on it for ``n`` XM430-W350s (IDs 1..18 by default), each with its own
+The emulator opens a pty (``os.openpty``, raw mode; or a Unix socket with
+``transport="socket"``, :mod:`locoadapt.hardware.transport`) and answers Protocol 2.0
+instruction packets arriving on it for ``n`` XM430-W350s (IDs 1..18 by default), each with its own
 control table (:mod:`locoadapt.hardware.control_table`). Any program that opens the pty's
 slave path as a serial port, in particular the *unmodified* ``dynamixel_sdk``
 ``PortHandler``, sees a bus of servos: ping (unicast and broadcast), read and write of any
@@ -88,7 +89,6 @@ import sys
 import termios
 import threading
 import time
-import tty
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -99,6 +99,7 @@ from locoadapt.hardware import control_table as ct
 from locoadapt.hardware import protocol as pr
 from locoadapt.hardware.calibration import Calibration
 from locoadapt.hardware.servo_model import ServoModel, ServoModelConfig, default_inertia_kgm2
+from locoadapt.hardware.transport import TRANSPORTS
 
 DEFAULT_IDS: tuple[int, ...] = tuple(range(1, _robot.N_JOINTS + 1))
 DEFAULT_FIRMWARE_VERSION = 46
@@ -179,6 +180,10 @@ class EmulatorConfig:
         pose_file: publish the simulated body pose to this pose file
             (:mod:`~locoadapt.hardware.pose_file`; ``mujoco`` mode only).
         faults: faults injected from the start.
+        transport: how programs reach the bus, a name in
+            :data:`~locoadapt.hardware.transport.TRANSPORTS`: ``"pty"`` (a serial port
+            for any program) or ``"socket"`` (no kernel worker thread between the bytes
+            and their reader; opened through ``BusPort``).
     """
 
     mode: str = "servo"
@@ -196,10 +201,14 @@ class EmulatorConfig:
     pose_file: str | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
     return_delay_time: int = 0
+    transport: str = "pty"
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.transport not in TRANSPORTS:
+            raise ValueError(f"transport must be one of {tuple(TRANSPORTS)}, got "
+                             f"{self.transport!r}")
         ids = tuple(int(i) for i in self.ids)
         if not ids or len(set(ids)) != len(ids) or not all(0 <= i <= pr.MAX_ID for i in ids):
             raise ValueError(f"ids must be distinct integers 0..252, got {self.ids}")
@@ -533,7 +542,7 @@ class BusEmulator:
         self.stats = EmulatorStats()
         self._bus_free_at = 0.0
         self._pending: collections.deque[tuple[float, bytes]] = collections.deque()
-        self._master = self._slave = -1
+        self._transport = TRANSPORTS[cfg.transport]()
         self._wake_r = self._wake_w = -1
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
@@ -573,7 +582,7 @@ class BusEmulator:
     # --- lifecycle ---------------------------------------------------------------------
     @property
     def port(self) -> str:
-        """Path of the pty slave: open this as the serial port."""
+        """Path to open as the serial port: the pty's slave, or the socket."""
         return self._port
 
     def now(self) -> float:
@@ -583,10 +592,7 @@ class BusEmulator:
     def start(self) -> BusEmulator:
         if self._thread is not None:
             return self
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave, termios.TCSANOW)
-        tty.setraw(self._master, termios.TCSANOW)
-        self._port = os.ttyname(self._slave)
+        self._port = self._transport.open()
         self._wake_r, self._wake_w = os.pipe()
         self.physics.start(self._clock)
         self._thread = threading.Thread(target=self._serve, name="bus-emulator", daemon=True)
@@ -600,7 +606,8 @@ class BusEmulator:
         os.write(self._wake_w, b"x")
         self._thread.join(timeout=5.0)
         self.physics.stop()
-        for fd in (self._master, self._slave, self._wake_r, self._wake_w):
+        self._transport.close()
+        for fd in (self._wake_r, self._wake_w):
             try:
                 os.close(fd)
             except OSError:
@@ -682,6 +689,7 @@ class BusEmulator:
         or the idle timeout; never spins."""
         parser = pr.PacketParser()
         pending = self._pending
+        transport = self._transport
         try:
             while not self._stopping.is_set():
                 timeout = IDLE_SYNC_S if not pending else max(
@@ -690,15 +698,12 @@ class BusEmulator:
                     due = self._watchdog_due()
                 if due is not None:
                     timeout = min(timeout, max(0.0, (due - self.now()) / self._clock.scale))
-                ready, _, _ = select.select([self._master, self._wake_r], [], [], timeout)
+                ready, _, _ = select.select([*transport.wait_fds(), self._wake_r], [], [],
+                                            timeout)
                 if self._wake_r in ready:
                     break
-                if self._master in ready:
-                    try:
-                        data = os.read(self._master, 4096)
-                    except OSError:
-                        time.sleep(0.01)
-                        continue
+                data = transport.read(ready) if ready else None
+                if data:
                     arrival = time.perf_counter()
                     if not self._baud_matches():
                         # the master talks at another baud rate: the servos see noise
@@ -713,7 +718,7 @@ class BusEmulator:
                         with self._lock:
                             replies = self._handle(packet)
                         self._schedule(replies, arrival, packet)
-                elif not pending:
+                elif not pending and not ready:
                     # idle: keep the lazily integrated physics near the present, so that
                     # the next packet does not pay for a long backlog
                     with self._lock:
@@ -728,9 +733,8 @@ class BusEmulator:
         """Whether the master's port speed (the pty's termios, which the master side sees)
         is the bus's baud rate; a speed that is no XM430 rate (a program that never set
         one) counts as matching."""
-        try:
-            speed = termios.tcgetattr(self._master)[4]
-        except termios.error:
+        speed = self._transport.speed()
+        if speed is None:
             return True
         rate = _TERMIOS_RATES.get(speed)
         return rate is None or rate == self.config.baud
@@ -765,10 +769,7 @@ class BusEmulator:
             self._write(out)
 
     def _write(self, data: bytes | bytearray) -> None:
-        view = memoryview(bytes(data))
-        while view:
-            n = os.write(self._master, view)
-            view = view[n:]
+        self._transport.write(bytes(data))
 
     # --- instruction handling (called with the lock held) -------------------------------
     def _apply_timed_faults(self, now: float) -> None:

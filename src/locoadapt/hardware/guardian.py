@@ -205,6 +205,8 @@ def _fd_port_class():
 
     import dynamixel_sdk as sdk
 
+    from locoadapt.hardware.transport import drain
+
     class FdPort(sdk.PortHandler):
         def __init__(self, fd: int, name: str, baud: int, latency_timer_ms: float) -> None:
             super().__init__(name)
@@ -221,7 +223,10 @@ def _fd_port_class():
             self.is_open = False
 
         def clearPort(self):  # noqa: N802
-            termios.tcflush(self.fd, termios.TCIFLUSH)
+            try:
+                termios.tcflush(self.fd, termios.TCIFLUSH)
+            except termios.error:       # an emulated bus's socket
+                drain(self.fd)
 
         def setBaudRate(self, baudrate):  # noqa: N802 (the run set it)
             return baudrate == self.baudrate
