@@ -80,14 +80,19 @@ def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatc
                 emu.port if a == "/dev/ttyUSB0" else a for a in argv]
         argv = [str(a) for a in argv]
         if argv[0] == "emulate":
-            for mode in ("servo", "mujoco"):     # the docs name both modes
-                args = argv[:argv.index("--mode") + 1] + [mode]
+            # the docs name both modes: a command with --mode runs in each
+            variants = ([argv[:argv.index("--mode") + 1] + [mode] + argv[argv.index("--mode")
+                                                                          + 2:]
+                         for mode in ("servo", "mujoco")] if "--mode" in argv else [argv])
+            for args in variants:
                 with subprocess.Popen([sys.executable, "-m", "locoadapt.cli", *args],
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       text=True) as proc:
                     err = lines(proc.stderr)
                     out = lines(proc.stdout, err)
-                    out.wait(lambda line: ": /dev/" in line, 300, f"{command}'s port line")
+                    port = out.wait(lambda line: line.startswith("locoadapt emulator ("),
+                                    300, f"{command}'s port line").rsplit(": ", 1)[1]
+                    assert port.startswith("/dev/") or port.endswith(".sock"), port
                     proc.send_signal(signal.SIGINT)
                     out.rest(300, f"{command} to stop after Ctrl-C")
                     assert proc.wait(300) == 0, (command, err.lines)
@@ -95,9 +100,9 @@ def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatc
             continue
         if argv[0] == "run":
             _stand(emu)
-            # a substitution: the emulator's replies cross a pseudo-terminal, which a busy
-            # machine can stall (tests/conftest.py BUS_STALL_S); the docs' commands are
-            # checked for what they do, not for the loop's timing
+            # a substitution: a busy machine can stall the loop (tests/conftest.py
+            # BUS_STALL_S); the docs' commands are checked for what they do, not for the
+            # loop's timing
             if "dynamixel" in argv:
                 argv += ["--max-failed-ticks", str(stall_ticks(60)), "--watchdog-s", "1"]
         if argv[:2] == ["servo", "calibrate"]:

@@ -1116,7 +1116,7 @@ class EmulatorProcess:
         # above the idle start-up time (about 2 s)
         ready, _, _ = select.select([self._proc.stdout], [], [], timeout_s)
         line = self._proc.stdout.readline() if ready else ""
-        if ": /dev/" not in line:
+        if not line.startswith("locoadapt emulator (") or ": " not in line:
             self.stop()
             raise RuntimeError(f"emulator process did not print its port line within "
                                f"{timeout_s:g} s: got {line!r}")
