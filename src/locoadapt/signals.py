@@ -166,23 +166,39 @@ def ignore_further() -> None:
         signal.signal(s, signal.SIG_IGN)
 
 
+_holding: list[list[int]] = []
+"""The signals caught by each :func:`deferred` block now open, outermost first."""
+
+
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
     """Hold the stop signals back while the block runs (e.g. while a command writes its
     set of output files), then raise the KeyboardInterrupt one of them would have raised:
     the outputs are complete, not cut between two files. A no-op outside the main
-    thread."""
+    thread.
+
+    Only the outermost open block raises; a nested one hands what it caught to the block
+    around it. A compiled extension's initialisation imports its dependencies from C++
+    (pybind11), which dropped a KeyboardInterrupt raised in a dependency's hold: measured,
+    ``run --backend sim`` given SIGINT or SIGTERM 0.02-0.03 s after MuJoCo's library was
+    mapped went on to its end and exited 0 in 3 of 80 tries (``mujoco._specs`` importing
+    its dependencies), and twice in one whole-suite run."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
     previous = {s: signal.signal(s, lambda signum, frame: caught.append(signum))
                 for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN}
+    _holding.append(caught)
     try:
         yield
     finally:
+        _holding.pop()
         for s, old in previous.items():
             signal.signal(s, old)
     if caught:
+        if _holding:                    # nested: the enclosing block raises it
+            _holding[-1].extend(caught)
+            return
         note(caught[0])
         raise KeyboardInterrupt(f"signal {caught[0]}")

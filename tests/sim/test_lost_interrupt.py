@@ -82,3 +82,37 @@ def test_a_ctrl_c_during_an_extensions_first_import_is_raised_at_the_import():
     proc = subprocess.run([sys.executable, "-c", SIGNAL_IN_AN_EXTENSIONS_INIT],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 130, (proc.returncode, proc.stderr[-500:])
+
+
+SIGNAL_IN_A_NESTED_HOLD = """
+import os, signal, sys, time
+from locoadapt import signals
+signals.install()
+try:
+    with signals.deferred():                # an extension imported from Python code
+        try:
+            with signals.deferred():        # its dependency, imported from its C++ init
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.01)            # the handler runs: caught, held
+        except KeyboardInterrupt:
+            sys.exit(3)                     # what pybind11's import did with it: dropped
+        print("after the nested block", flush=True)
+except KeyboardInterrupt:
+    sys.exit(128 + signals.received())
+sys.exit(0)
+"""
+
+
+def test_a_signal_held_in_a_nested_block_is_raised_by_the_outermost():
+    """A compiled extension's initialisation imports its dependencies from C++ (MuJoCo's
+    pybind11 modules), and a KeyboardInterrupt raised at the end of a dependency's hold
+    was dropped there: ``run --backend sim`` given SIGINT or SIGTERM 0.01-0.03 s after
+    MuJoCo's library was mapped ran to its end (3 of 80 tries). A nested hold hands the
+    signal to the enclosing one, which raises it in Python code (exit 3: the nested one
+    raised; 0: it was lost)."""
+    import subprocess
+
+    proc = subprocess.run([sys.executable, "-c", SIGNAL_IN_A_NESTED_HOLD],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 143, (proc.returncode, proc.stderr[-500:])
+    assert proc.stdout == "after the nested block\n"
