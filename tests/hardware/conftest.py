@@ -21,20 +21,43 @@ and rules, not reply times, and the emulated servos share the interpreter and th
 with the test (with the SDK's 16 ms, replies were late 5 times in a row on a busy machine)."""
 
 
+class _SerialOrSocket:
+    """The names of pyserial that ``dynamixel_sdk.PortHandler`` uses, with ``Serial``
+    opening an emulated bus's socket through :class:`~locoadapt.hardware.transport.
+    SocketSerial` (and anything else through pyserial)."""
+
+    def __init__(self, serial) -> None:
+        self._serial = serial
+        self.EIGHTBITS = serial.EIGHTBITS
+
+    def Serial(self, port, **kwargs):  # noqa: N802 (pyserial's name)
+        from locoadapt.hardware.transport import SocketSerial, is_socket
+
+        return SocketSerial(port, **kwargs) if is_socket(port) else self._serial.Serial(
+            port=port, **kwargs)
+
+
 @pytest.fixture
 def raw_sdk_timeouts(monkeypatch):
+    """The plain SDK classes in a test: its latency figure raised to
+    :data:`RAW_SDK_LATENCY_MS`, and its ``PortHandler`` able to open the socket of an
+    emulated bus (pyserial's ``Serial`` swapped for the socket's port object there; the
+    SDK's own code unchanged)."""
     import dynamixel_sdk.port_handler as ph
 
     monkeypatch.setattr(ph, "LATENCY_TIMER", RAW_SDK_LATENCY_MS)
+    monkeypatch.setattr(ph, "serial", _SerialOrSocket(ph.serial))
 
 
 TEST_TRANSPORT = "socket"
 """The emulated buses' transport in tests (:mod:`locoadapt.hardware.transport`), unless a
-test asks for the pty (the plain SDK ``PortHandler``, a port speed, the ``emulate``
-command). A pty's bytes wait on a kernel worker thread that the tests' ``SCHED_RR`` does not
-reach: in the whole suite beside two CPU burners a reply missed its ~6-10 ms packet timeout
-(a retry too many, a second servo silent) in 1 of 6 fresh runs at ``b933c5d``. A socket
-hands the bytes over in the writer's system call."""
+test asks for the pty (a port speed, the ``emulate`` command; the plain SDK's
+``PortHandler`` opens the socket with :func:`raw_sdk_timeouts`). A pty's bytes wait on a
+kernel worker thread that the tests' ``SCHED_RR`` does not reach: in the whole suite
+beside two CPU burners a reply missed its ~6-10 ms packet timeout (a retry too many, a
+second servo silent) in 1 of 6 fresh runs at ``b933c5d``, and with the plain-SDK tests
+still on the pty (``5bffc89``) a ping missed its 200 ms timeout in 1 of 2 loaded runs.
+A socket hands the bytes over in the writer's system call."""
 
 
 @pytest.fixture
@@ -60,12 +83,6 @@ def emulator(make_emulator) -> BusEmulator:
     """A servo-mode emulator of 18 XM430s, IDs 1..18, real time."""
     return make_emulator()
 
-
-@pytest.fixture
-def pty_emulator(make_emulator) -> BusEmulator:
-    """:func:`emulator` on a pseudo-terminal: a serial port that any program opens (the
-    plain SDK ``PortHandler``)."""
-    return make_emulator(transport="pty")
 
 
 class LineReader:

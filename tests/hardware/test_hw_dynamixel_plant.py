@@ -147,10 +147,9 @@ def test_calibration_that_does_not_match_the_robot(emulator):
     assert "calibration does not match" in msg
 
 
-def test_servo_in_the_wrong_operating_mode(pty_emulator, raw_sdk_timeouts):
+def test_servo_in_the_wrong_operating_mode(emulator, raw_sdk_timeouts):
     import dynamixel_sdk as sdk
 
-    emulator = pty_emulator
     port = sdk.PortHandler(emulator.port)
     port.openPort()
     results = []

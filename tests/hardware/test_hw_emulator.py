@@ -23,10 +23,8 @@ OK = sdk.COMM_SUCCESS
 
 
 @pytest.fixture
-def bus(pty_emulator, raw_sdk_timeouts):
-    """(emulator, PortHandler, PacketHandler): the plain SDK classes, unmodified, on the
-    emulator's pty."""
-    emulator = pty_emulator
+def bus(emulator, raw_sdk_timeouts):
+    """(emulator, PortHandler, PacketHandler): the plain SDK classes, unmodified."""
     port = sdk.PortHandler(emulator.port)
     assert port.openPort() and port.setBaudRate(1_000_000)
     ph = sdk.PacketHandler(2.0)

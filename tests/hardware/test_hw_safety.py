@@ -312,14 +312,15 @@ def test_the_guardian_resynchronises_after_a_half_written_packet(emulator, until
 
 
 def test_kill_9_of_the_run_and_its_guardian_trips_every_servos_bus_watchdog(make_emulator,
-                                                                           until):
+                                                                           until,
+                                                                           raw_sdk_timeouts):
     """The host dies with its guardian (a power cut: SIGKILL of both, no cleanup): every
     servo's Bus Watchdog trips within the watchdog time of the last packet; the servo
     stops where it is and refuses new goals (the XM430 firmware keeps torque on and holds,
     as the e-manual describes)."""
     import dynamixel_sdk as sdk
 
-    emu = make_emulator(transport="pty")    # the plain SDK PortHandler below
+    emu = make_emulator()
     proc, guardian = _walking_run(emu, until)
     try:
         assert all(emu.read_entry(i, ct.BUS_WATCHDOG) == round(WATCHDOG_S / 0.02)
@@ -355,7 +356,7 @@ def test_wrong_return_delay_time_and_operating_mode_found_and_fixed(make_emulato
                                                                    until, raw_sdk_timeouts):
     import dynamixel_sdk as sdk
 
-    emu = make_emulator(return_delay_time=250, transport="pty")
+    emu = make_emulator(return_delay_time=250)
     port = sdk.PortHandler(emu.port)
     assert port.openPort()
     # a reply can miss the SDK's timeout on a loaded machine: write until it is confirmed
