@@ -246,12 +246,15 @@ def test_emulate_function_serves_until_stopped(raw_sdk_timeouts):
     out = io.StringIO()
     stop = threading.Event()
     result = []
+    # on the socket (as tests/hardware/conftest.py TEST_TRANSPORT): one ping, no retry, so no
+    # pty stall may sit between it and its reply; the command line's pty is tested above
     thread = threading.Thread(target=lambda: result.append(emulate(
-        "servo", [1, 2, 3], hw_errors=[(2, "overload+voltage", 0.0)], out=out, stop=stop)))
+        "servo", [1, 2, 3], hw_errors=[(2, "overload+voltage", 0.0)], out=out, stop=stop,
+        transport="socket")))
     thread.start()
     try:
         deadline = time.monotonic() + 10
-        while ": /dev/" not in out.getvalue() and time.monotonic() < deadline:
+        while ".sock\n" not in out.getvalue() and time.monotonic() < deadline:
             time.sleep(0.01)
         line = out.getvalue().splitlines()[0]
         assert line.startswith("locoadapt emulator (servo mode, 3 x XM430-W350, IDs 1..3): ")

@@ -72,10 +72,12 @@ def test_socket_serial_follows_pyserials_read_contract(listener):
 
 
 @pytest.mark.parametrize("transport", sorted(TRANSPORTS))
-def test_the_plant_runs_on_either_transport(make_emulator, transport):
+def test_the_plant_runs_on_either_transport(make_emulator, transport, stall_ticks):
     emu = make_emulator(transport=transport)
     assert is_socket(emu.port) == (transport == "socket")
+    # a pty may stall (tests/conftest.py BUS_STALL_S): this checks what the plant does
     plant = DynamixelPlant(DynamixelConfig(emu.port, control_rate_hz=20.0, watchdog_s=1.0,
+                                           max_failed_ticks=stall_ticks(20),
                                            latency_timer_ms=2.0), log=lambda line: None)
     with plant:
         plant.reset()
@@ -85,7 +87,11 @@ def test_the_plant_runs_on_either_transport(make_emulator, transport):
             obs = plant.step(target[None])
         assert np.abs(obs.joint_pos[0] - target).max() < 0.05    # it moved there
     assert not any(emu.torque_enabled().values())
-    assert main(["servo", "scan", "--port", emu.port]) == 0
+
+
+def test_servo_commands_open_the_socket(emulator):
+    assert is_socket(emulator.port)
+    assert main(["servo", "scan", "--port", emulator.port]) == 0
 
 
 def test_a_socket_has_no_baud_rate_and_a_new_master_replaces_the_old(make_emulator):

@@ -169,10 +169,11 @@ def test_a_dynamixel_run_log_through_the_emulator_replays(browser, tmp_path, rea
     # MuJoCo body and the host's bus loop share this interpreter; at 2x a busy machine let
     # the emulated body lag (it once walked 4.6 mm in the 2 s), and at 1x with two CPU
     # burners the host once missed enough replies to hold (L6 of the issue-15 runs). The
-    # test is about the pose file and the replay, not about bus timing (tests/hardware).
+    # test is about the pose file and the replay, not about bus timing (tests/hardware);
+    # on the socket no pty stall sits in the replies' path (tests/hardware/conftest.py).
     scale = 0.5
     pose_file = tmp_path / "pose.bin"
-    emu = BusEmulator(EmulatorConfig(mode="mujoco", time_scale=scale,
+    emu = BusEmulator(EmulatorConfig(mode="mujoco", time_scale=scale, transport="socket",
                                      pose_file=str(pose_file))).start()
     try:
         out = run_robot(RunConfig(backend="dynamixel", port=emu.port, seconds=2,
