@@ -23,6 +23,7 @@ from locoadapt.cli import main  # noqa: E402
     (["run", "--backend", "servo-model", "--fix"], "--fix: only with --backend dynamixel"),
     (["run", "--start-pose", "rest"], "--start-pose: only with --backend dynamixel"),
     (["run", "--no-sit"], "--no-sit: only with a hardware backend"),
+    (["emulate", "--transport", "usb"], "--transport: invalid choice: 'usb'"),
     (["run", "--max-failed-ticks", "5"], "--max-failed-ticks: only with --backend dynamixel"),
     (["run", "--watchdog-s", "1"], "--watchdog-s: only with --backend dynamixel"),
     (["run", "--backend", "dynamixel", "--port", "/dev/null", "--watchdog-s", "9"],

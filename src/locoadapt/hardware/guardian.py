@@ -200,12 +200,11 @@ def _fd_port_class():
     global _port_class
     if _port_class is not None:
         return _port_class
-    import fcntl
     import termios
 
     import dynamixel_sdk as sdk
 
-    from locoadapt.hardware.transport import drain
+    from locoadapt.hardware.transport import bytes_waiting, drain
 
     class FdPort(sdk.PortHandler):
         def __init__(self, fd: int, name: str, baud: int, latency_timer_ms: float) -> None:
@@ -232,9 +231,7 @@ def _fd_port_class():
             return baudrate == self.baudrate
 
         def getBytesAvailable(self):  # noqa: N802
-            buf = bytearray(4)
-            fcntl.ioctl(self.fd, termios.FIONREAD, buf)
-            return int.from_bytes(buf, sys.byteorder)
+            return bytes_waiting(self.fd)
 
         def readPort(self, length):  # noqa: N802
             ready, _, _ = select.select([self.fd], [], [], 0.001)

@@ -219,11 +219,7 @@ class SocketSerial:
 
     @property
     def in_waiting(self) -> int:
-        import fcntl
-
-        buf = bytearray(4)
-        fcntl.ioctl(self._sock.fileno(), termios.FIONREAD, buf)
-        return int.from_bytes(buf, sys.byteorder)
+        return bytes_waiting(self._sock.fileno())
 
     def reset_input_buffer(self) -> None:
         drain(self._sock.fileno())
@@ -235,6 +231,15 @@ class SocketSerial:
         if self.is_open:
             self._sock.close()
             self.is_open = False
+
+
+def bytes_waiting(fd: int) -> int:
+    """The bytes that can be read from ``fd`` now (``FIONREAD``: a tty or a socket)."""
+    import fcntl
+
+    buf = bytearray(4)
+    fcntl.ioctl(fd, termios.FIONREAD, buf)
+    return int.from_bytes(buf, sys.byteorder)
 
 
 def drain(fd: int) -> None:
