@@ -32,7 +32,7 @@ demo: $(STAMP)
 # 2 cores, whole suite: 3 workers 244 s idle, 4 workers 189 s idle. TEST_WORKERS=0 runs
 # the suite in this process.
 TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(2 * len(os.sched_getaffinity(0)))")
-PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
+PYTEST_ARGS := -q -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15
 
 test: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest $(PYTEST_ARGS)

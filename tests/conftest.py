@@ -76,37 +76,46 @@ def pytest_sessionstart(session) -> None:
             reporter.write_line(line)
 
 
-# Under pytest-xdist (`make test` runs `pytest -n WORKERS --dist loadgroup`), a group runs
-# on one worker. Each file is a group of its own, so its module fixtures are built once;
+# Under pytest-xdist (`make test` runs `pytest -n WORKERS --dist loadgroup
+# --no-loadscope-reorder`), a group runs on one worker. Each file is a group of its own, so
+# its module fixtures are built once, except the files of SPLIT, whose module fixtures are
+# cheap and whose tests are each a group (so their long tests spread over the workers);
 # these folders are one group each: the Ray tests (one Ray runtime at a time on the
 # machine) and the replay tests (one course run, one Chromium). The tests that talk to an
 # emulated bus in real time (those using the ``realtime`` fixture below) are one group, so
 # that two of them never share the cores: they mostly wait on the wall clock, and the
-# Makefile starts one worker more than there are cores for them. The Ray tests run in that
-# group too, after the bus tests and never beside them: with Ray's actors at nice 0 or -10
-# (see RAY_WORKER_NICENESS) free to run beside them, the bus tests missed replies in 4 of
-# 12 fresh runs, idle ones included; at the last session's final commit (actors at Ray's
-# nice 15) in none of 4. Ray is not the whole cause: with this grouping a bus test still
-# failed in 2 of 3 runs (a read with a stray reply once idle, skipped ticks once loaded).
+# Makefile starts more workers than there are cores for them. They run in the ``SCHED_RR``
+# class (``realtime``), above every other test and Ray's actors, and on Unix sockets
+# (tests/hardware/conftest.py): the Ray tests ran in their group, never beside them, while
+# the bus crossed a pseudo-terminal, whose bytes a kernel worker thread of the normal class
+# moves (the bus tests missed replies in 4 of 12 fresh runs with Ray's actors beside them).
 SHARED_GROUPS = ("parallel", "replay")
 REALTIME_GROUP = "realtime"
-WITH_REALTIME = ("parallel",)
+SPLIT = ("learn/test_learning.py", "experiments/test_future_work.py")
 
-FIRST = (REALTIME_GROUP, "test_bad_invocations.py", "experiments/test_reproduce_quick.py",
-         "test_full_disk.py", "learn/test_learning.py", "test_signals.py",
-         "test_interrupts.py")
-"""Groups that take longest (measured with `pytest --durations=0`), scheduled first so a
-long one does not start last and run alone at the end."""
+FIRST = (REALTIME_GROUP, "parallel", "experiments/test_reproduce_quick.py",
+         "test_full_disk.py", "learn/test_learning.py", "experiments/test_future_work.py",
+         "test_episode.py", "experiments/test_course.py", "learn/test_cmaes.py",
+         "test_signals.py", "test_interrupts.py", "replay", "test_bad_invocations.py",
+         "test_hostile_inputs.py", "experiments/test_sweep.py")
+"""Groups that take longest, longest first (measured with `pytest --durations=0` and each
+test's CPU time), scheduled first so a long one does not start last and run alone at the
+end; a SPLIT file's tests take its place. pytest-xdist keeps this order only with
+``--no-loadscope-reorder`` (by default it orders groups by their number of tests)."""
+
+
+def _file(item) -> str:
+    return item.path.relative_to(Path(__file__).parent).as_posix()
 
 
 def _group(item) -> str:
     if "realtime" in getattr(item, "fixturenames", ()):
         return REALTIME_GROUP
-    rel = item.path.relative_to(Path(__file__).parent).as_posix()
+    rel = _file(item)
     top = rel.split("/", 1)[0]
-    if top in WITH_REALTIME:
-        return REALTIME_GROUP
-    return top if top in SHARED_GROUPS else rel
+    if top in SHARED_GROUPS:
+        return top
+    return f"{rel}::{item.name}" if rel in SPLIT else rel
 
 
 def pytest_collection_modifyitems(config, items) -> None:
@@ -116,6 +125,7 @@ def pytest_collection_modifyitems(config, items) -> None:
 
     def rank(item) -> int:
         g = _group(item)
+        g = _file(item) if _file(item) in SPLIT and g != REALTIME_GROUP else g
         return FIRST.index(g) if g in FIRST else len(FIRST)
 
     items.sort(key=rank)     # stable: the order within a group is kept

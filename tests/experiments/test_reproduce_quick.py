@@ -2,8 +2,13 @@
 then judged again from its data.json, and its claim table rendered into a README.
 
 Size: --quick's 4 controllers x 2 trials on the quick course (3 m straight, 165 s limit;
-:func:`~locoadapt.experiments.reproduce.quick_course`). Enough: every claim, figure and
-table is still produced from real trials, and the DIL still walks all of its phases."""
+:func:`~locoadapt.experiments.reproduce.quick_course`), at 1/480 s physics
+(``--physics-timestep``, which every course figure of the report follows) rather than the
+robot's 1/960 s: this tests the pipeline, not the physics, and costs 57 s of CPU instead of
+145 s (measured alone, one run each). Enough: every claim, figure and table is still
+produced from real trials, and the DIL still walks all of its phases. The adopted timestep's
+figures are tested where they are the subject (tests/test_physics_timestep.py,
+tests/experiments/test_convergence.py)."""
 
 import json
 
@@ -18,10 +23,14 @@ from locoadapt.experiments.reproduce import (
     render_table,
 )
 
+PIPELINE_TIMESTEP = "1/480"
+"""The physics timestep of this pipeline test (see the module docstring)."""
+
 
 def test_reproduce_quick(tmp_path, capsys):
     out = tmp_path / "rep"
-    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+    assert main(["reproduce", "--quick", "--physics-timestep", PIPELINE_TIMESTEP,
+                 "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
     assert "shipped with locoadapt" in report
     for claim in ("CoT lowest with the DIL", "tracking error 0.30 Hz < DIL < 1.6 Hz",
