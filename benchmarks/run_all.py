@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 import threading
 import time
@@ -36,7 +37,10 @@ split of the other 87 s between the other five is an estimate. After a run, the 
 measured on this machine (runs/bench/durations.json) replace these. A benchmark not
 listed is expected to take 30 s."""
 
-DURATIONS = HERE.parent / "runs" / "bench" / "durations.json"
+DURATIONS = Path(os.environ.get("LOCOADAPT_BENCH_DURATIONS")
+                 or HERE.parent / "runs" / "bench" / "durations.json")
+"""The last run's times per benchmark (``LOCOADAPT_BENCH_DURATIONS`` names another file:
+the README test runs one benchmark and keeps its time out of this machine's record)."""
 
 
 def expected_durations(names: list[str]) -> dict[str, float]:

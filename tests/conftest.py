@@ -91,9 +91,11 @@ def pytest_sessionstart(session) -> None:
 # moves (the bus tests missed replies in 4 of 12 fresh runs with Ray's actors beside them).
 SHARED_GROUPS = ("parallel", "replay")
 REALTIME_GROUP = "realtime"
-SPLIT = ("learn/test_learning.py", "experiments/test_future_work.py")
+SPLIT = ("learn/test_learning.py", "experiments/test_future_work.py",
+         "test_readme_commands.py")
 
-FIRST = (REALTIME_GROUP, "parallel", "experiments/test_reproduce_quick.py",
+FIRST = (REALTIME_GROUP, "test_readme_commands.py", "parallel",
+         "experiments/test_reproduce_quick.py",
          "test_full_disk.py", "learn/test_learning.py", "experiments/test_future_work.py",
          "test_episode.py", "experiments/test_course.py", "learn/test_cmaes.py",
          "test_signals.py", "test_interrupts.py", "replay", "test_bad_invocations.py",

@@ -222,8 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--variation", choices=sorted(VARIATIONS), default="default",
                     help="trial-to-trial variation of friction, servos, mass, start pose")
     co.add_argument("--out", type=_dir_path, default=None,
-                    help="default runs/course-CONTROLLER (runs/course-dil, "
-                    "runs/course-1p60hz): runs of different controllers never share one")
+                    help="default runs/course-CONTROLLER[-SETTINGS] (runs/course-dil, "
+                    "runs/course-1p60hz, runs/course-dil-boost-seed2): runs of other "
+                    "settings never share one")
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
     co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
@@ -243,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp.add_argument("--trials", type=_positive_int, default=None,
                     help="course trials per controller (default 10, --quick 2)")
+    rp.add_argument("--layout", type=_input_path, default=None,
+                    help="course layout JSON file (default: the paper's course, or with "
+                    "--quick its 3 m version)")
     rp.add_argument("--sensitivity", action="store_true",
                     help="also rerun the claim table with the model's uncertain constants "
                          "changed (7 variants, ~30 min on 2 cores): the robustness column")
@@ -562,6 +566,9 @@ def _main(argv: list[str] | None) -> int:
         with deferred_interrupts():     # Ctrl-C while MuJoCo's extensions initialise breaks
             parser = build_parser()     # their import: held back until they are loaded
         args = parser.parse_args(argv)
+        _INVOCATION.clear()
+        _INVOCATION.update(argv=list(sys.argv[1:] if argv is None else argv),
+                           options=args)
         _refuse_ignored_options(parser, args, sys.argv[1:] if argv is None else argv)
         _check_input_files(args)
         _quiet_mujoco()
@@ -705,11 +712,108 @@ def _out_file(path: Path | None, option: str, *suffixes: str) -> Path | None:
     return path
 
 
-def _locked(out: Path | None, option: str = "--out"):
-    """The output folder's lock (a no-op context without a folder)."""
-    from locoadapt.paths import OutputLock
+_INVOCATION: dict[str, Any] = {}
+"""The running command: its command line and parsed options (set by :func:`_main`), for the
+output folder's manifest."""
 
-    return contextlib.nullcontext() if out is None else OutputLock(out, option)
+MANIFEST_NAME = "manifest.json"
+"""Written into every output folder when its command finishes: :func:`write_manifest`."""
+
+MANIFEST_PACKAGES = ("mujoco", "numpy", "scipy", "matplotlib", "gymnasium", "ray",
+                     "dynamixel-sdk")
+
+
+def write_manifest(out: Path) -> Path:
+    """``OUT/manifest.json``: the command line that made the folder, every option's value
+    (defaults included, so the seed is there), locoadapt's and its dependencies' versions,
+    Python and the platform, and when it finished (UTC). One per folder: a later command
+    into the same folder replaces it with its own."""
+    import datetime
+    import platform
+    from importlib import metadata
+
+    from locoadapt.io import save_json_atomic
+
+    versions = {}
+    for name in ("locoadapt", *MANIFEST_PACKAGES):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    options = {k: (str(v) if isinstance(v, Path) else v)
+               for k, v in sorted(vars(_INVOCATION.get("options", argparse.Namespace())
+                                       ).items())}
+    options = {k: (v if isinstance(v, (str, int, float, bool, type(None))) else repr(v))
+               for k, v in options.items()}
+    return save_json_atomic(out / MANIFEST_NAME, {
+        "format": "locoadapt-manifest-1",
+        "command": ["locoadapt", *_INVOCATION.get("argv", [])],
+        "options": options,
+        "cwd": os.getcwd(),
+        "finished_utc": datetime.datetime.now(datetime.UTC).isoformat(
+            timespec="seconds"),
+        "versions": versions,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    })
+
+
+class _RunFolder:
+    """The output folder's lock for a ``with`` block; a block that ends without an error
+    also leaves the folder's manifest (:func:`write_manifest`), if it wrote anything."""
+
+    def __init__(self, out: Path, option: str):
+        from locoadapt.paths import OutputLock
+
+        self.out = out
+        self.lock = OutputLock(out, option)
+
+    def __enter__(self):
+        return self.lock.acquire()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        from locoadapt.paths import LOCK_NAME
+
+        try:
+            if exc_type is None and any(p.name not in (LOCK_NAME, MANIFEST_NAME)
+                                        for p in self.out.iterdir()):
+                write_manifest(self.out)
+        finally:
+            self.lock.release()
+
+
+def _locked(out: Path | None, option: str = "--out"):
+    """The output folder's lock (a no-op context without a folder); a command that ends
+    well leaves its manifest there."""
+    return contextlib.nullcontext() if out is None else _RunFolder(out, option)
+
+
+def _course_run_name(args: argparse.Namespace) -> str:
+    """The default ``--out`` of ``course``: ``course-`` and the controller's slug
+    (``course-dil``, ``course-1p60hz``), then whatever else of this run differs from the
+    defaults (beta rule, physics timestep, seed, variation, layout file, motor performance,
+    step size),
+    so that runs of other settings never replace each other's outputs:
+    ``course-dil-boost``, ``course-dil-dt1920``, ``course-dil-seed3-layout-short``."""
+    from locoadapt.experiments.course import COURSE_CONTROLLERS
+
+    parts = [COURSE_CONTROLLERS[args.controller](args.frequency).slug]
+    if args.beta_rule != "fixed":
+        parts.append(args.beta_rule)
+    if args.physics_timestep is not None:
+        parts.append(f"dt{1.0 / args.physics_timestep:.4g}".replace(".", "p"))
+    if args.seed:
+        parts.append(f"seed{args.seed}")
+    if args.variation != "default":
+        parts.append(f"variation-{args.variation}")
+    if args.layout is not None:
+        parts.append(f"layout-{Path(args.layout).stem}")
+    if args.motor_performance is not None:
+        parts.append(f"motor{args.motor_performance:g}".replace(".", "p"))
+    for name, value in (("step", args.step_height), ("width", args.step_width)):
+        if value is not None:
+            parts.append(f"{name}{value:g}".replace(".", "p"))
+    return "course-" + "-".join(parts)
 
 
 def _check_frequency(frequency_hz: float, with_dil: bool, what: str = "") -> None:
@@ -1025,8 +1129,7 @@ def _course(args: argparse.Namespace) -> int:
         raise UserError(f"--beta-rule {args.beta_rule}: only with --controller dil (the "
                         f"{args.controller} controller does not use beta)")
     if args.out is None and args.write_layout is None:
-        spec = COURSE_CONTROLLERS[args.controller](args.frequency)
-        args.out = Path("runs") / f"course-{spec.slug}"
+        args.out = Path("runs") / _course_run_name(args)
     if args.write_layout is not None:
         if args.video is not None:
             raise UserError("--video: --write-layout only writes the layout and runs nothing")
@@ -1154,10 +1257,12 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"claim table written to {written}")
         return 0
     from locoadapt.experiments.reproduce import SENSITIVITY_VARIANTS, quick_course
-    from locoadapt.tasks.course import default_course
+    from locoadapt.tasks.course import CourseLayout, default_course
 
     trials = args.trials or (2 if args.quick else 10)
-    layout = quick_course() if args.quick else default_course()
+    with _reading("--layout"):
+        given = CourseLayout.load(args.layout) if args.layout else None
+    layout = given or (quick_course() if args.quick else default_course())
     variants = SENSITIVITY_VARIANTS
     if args.variants is not None:
         if not args.sensitivity:
@@ -1179,7 +1284,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                                          variation=VARIATIONS[args.variation], seed=args.seed,
                                          threads=args.threads, trials=args.trials,
                                          sensitivity=args.sensitivity, variants=variants,
-                                         physics_timestep_s=args.physics_timestep))
+                                         physics_timestep_s=args.physics_timestep,
+                                         layout=given))
     print(f"report written to {path}")
     return 0
 

@@ -83,3 +83,36 @@ def test_close_section_labels_move_to_other_rows():
         assert label_sections(ax, [0.0, LABEL_MIN_GAP * 300.0], ["a", "b"], 300.0) == [0, 0]
     finally:
         plt.close(fig)
+
+
+def test_plotted_points_are_the_summary_tables_means(tmp_path, monkeypatch):
+    """Each plotted point is the mean over the configuration's ok trials with a finite
+    value, as ``summary.csv`` computes it (``SweepLog.write_summary``): 1/4, 4/4 and 0/4
+    completed; finish times 100 s (one trial) and 101.5 s (four), none at 1.6 Hz."""
+    captured = {}
+    real_save = plt.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        captured["fig"] = fig
+        return real_save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(plt.Figure, "savefig", keep)
+    spec = SweepSpec(kind="course", trials=4, grid={"frequency_hz": [0.3, 1.0, 1.6]})
+    columns = ["point", "trial", "status", "reason", "frequency_hz", "course.completed",
+               "course.time_to_finish_s"]
+    rows = _rows()
+    sweep_figures(tmp_path, spec, columns, rows)
+    axes = {ax.get_title().split("\n")[0].split(" (")[0]: ax
+            for ax in captured["fig"].axes if ax.get_visible()}
+    for metric in ("course.completed", "course.time_to_finish_s"):
+        (bars,) = axes[metric].containers
+        line = bars.lines[0]
+        plotted = dict(zip(line.get_xdata(), line.get_ydata(), strict=True))
+        table = {}
+        for f in (0.3, 1.0, 1.6):
+            v = [r[metric] for r in rows if r["frequency_hz"] == f and math.isfinite(r[metric])]
+            if v:
+                table[f] = sum(v) / len(v)
+        assert plotted == pytest.approx(table), metric
+    assert axes["course.completed"].containers[0].lines[0].get_ydata().tolist() == [
+        0.25, 1.0, 0.0]

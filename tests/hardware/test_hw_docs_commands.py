@@ -115,3 +115,75 @@ def test_every_documented_robot_command_runs(make_emulator, tmp_path, monkeypatc
         ran.append(command)
     assert len(ran) == len(documented_commands())
     assert (tmp_path / "first.csv").exists()
+
+
+BUS_TEXTS = ("README.md", "docs/replay.md")
+
+
+def bus_commands_of_the_texts() -> list[str]:
+    """The bus commands of the shell blocks of README.md (its tour) and docs/replay.md (the
+    replay of a bus run), as tests/test_readme_commands.py extracts them: the emulator,
+    the servo tools, a run on the bus and the replay of its log."""
+    from test_readme_commands import documented  # tests/ is on sys.path (its conftest)
+
+    out = []
+    for name in BUS_TEXTS:
+        for cmd in documented((ROOT / name).read_text()):
+            argv = shlex.split(cmd)[1:]
+            if argv and (argv[0] in ("emulate", "servo") or "dynamixel" in argv
+                         or argv == ["replay", "bus.csv"]):
+                out.append(cmd)
+    return out
+
+
+def test_the_bus_commands_of_the_tour_and_the_replay_doc_run(make_emulator, tmp_path,
+                                                            monkeypatch, lines,
+                                                            stall_ticks):
+    """The tour's ``emulate`` and ``servo scan``, then docs/replay.md's three: the emulator
+    in MuJoCo mode writing a pose file, a run on its bus logging the body's pose, the
+    replay of that log. Substitutions: the emulators on a socket (``--transport socket``,
+    tests/hardware/conftest.py), the run 2 s instead of 10 with a busy machine's stall
+    allowance (as above), the pose file in the test's folder."""
+    monkeypatch.chdir(tmp_path)
+    cmds = bus_commands_of_the_texts()
+    assert len(cmds) == 5, cmds
+    emu = make_emulator()
+    pose = str(tmp_path / "pose.bin")
+    bus = None
+    try:
+        for cmd in cmds:
+            argv = [pose if a == "/tmp/pose.bin" else emu.port if a == "/dev/ttyUSB0"
+                    else a for a in shlex.split(cmd)[1:]]
+            if argv[0] == "emulate":
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "locoadapt.cli", *argv, "--transport", "socket"],
+                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                err = lines(proc.stderr)
+                out = lines(proc.stdout, err)
+                port = out.wait(lambda line: line.startswith("locoadapt emulator ("), 300,
+                                f"{cmd}'s port line").rsplit(": ", 1)[1]
+                if "--pose-file" not in argv:
+                    proc.send_signal(signal.SIGINT)
+                    out.rest(300, f"{cmd} to stop after Ctrl-C")
+                    assert proc.wait(300) == 0, (cmd, err.lines)
+                else:
+                    bus = (proc, out, err, port)
+                continue
+            if "dynamixel" in argv:
+                assert bus is not None, "the run needs the emulator started before it"
+                argv = [bus[3] if a == "/dev/pts/N" else a for a in argv]
+                argv[argv.index("--seconds") + 1] = "2"
+                argv += ["--max-failed-ticks", str(stall_ticks(60)), "--watchdog-s", "1"]
+            assert main(argv) == 0, cmd
+            if "dynamixel" in argv:
+                proc, out, err, _ = bus
+                proc.send_signal(signal.SIGINT)
+                out.rest(300, "the MuJoCo emulator to stop after Ctrl-C")
+                assert proc.wait(300) == 0, err.lines
+                bus = None
+                assert (tmp_path / "bus.csv").stat().st_size > 0
+    finally:
+        if bus is not None:
+            bus[0].kill()
+            bus[0].wait()
+    assert (tmp_path / "bus.html").stat().st_size > 100_000

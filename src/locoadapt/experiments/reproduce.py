@@ -215,10 +215,18 @@ class ReproduceConfig:
     trials: int | None = None
     sensitivity: bool = False
     variants: tuple[Variant, ...] = SENSITIVITY_VARIANTS
+    layout: CourseLayout | None = None
+    """The course (None: the paper's, or with ``quick`` :func:`quick_course`)."""
 
     @property
     def n_trials(self) -> int:
         return self.trials if self.trials is not None else (2 if self.quick else 10)
+
+    def course(self) -> CourseLayout:
+        """The course the controllers run: ``layout``, else the quick or the paper's."""
+        if self.layout is not None:
+            return self.layout
+        return quick_course() if self.quick else default_course()
 
 
 # ----------------------------------------------------------------------------- running
@@ -615,7 +623,7 @@ def reproduce(cfg: ReproduceConfig) -> Path:
         learn_dirs = []
         print(f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
     trials = cfg.n_trials
-    layout = quick_course() if cfg.quick else default_course()
+    layout = cfg.course()
     runs = run_controllers(weights, layout, trials, cfg.seed, cfg.variation, cfg.threads,
                            physics_timestep_s=cfg.physics_timestep_s, clock=clock)
     with clock.phase("course outputs (tables, figures, replay)"):
@@ -686,7 +694,7 @@ def rejudge(cfg: ReproduceConfig) -> Path:
 
     out = cfg.out
     saved = json.loads((out / "data.json").read_text())
-    layout = quick_course() if cfg.quick else default_course()
+    layout = cfg.course()
     if saved.get("key") != _variant_key(cfg, layout, Variant("base")):
         raise UserError(f"{out / 'data.json'}: made with other settings (seed, trials, "
                         f"variation, course) than these")
@@ -1254,6 +1262,12 @@ def render_report(data: Mapping[str, Any], j: Judgement, source: str, wall_s: fl
                   "smoke test of the pipeline, not results.", ""]
     variation = "none" if cfg.variation.is_none else ", ".join(
         f"{k} ±{v:.3g}" for k, v in vars(cfg.variation).items())
+    course = cfg.course()
+    which = ("a layout file (`--layout`)" if cfg.layout is not None else
+             "`--quick`'s (the paper's with a short first straight)" if cfg.quick else
+             "the paper's")
+    lines += [f"- Course: {which}; sections " + ", ".join(x.name for x in course.sections)
+              + f"; time limit {course.max_time_s:g} s"]
     lines += [f"- Weights: {source}", f"- Course trials per controller: {j.trials} "
               f"(seed {cfg.seed}); trial-to-trial variation: {variation}; controllers: "
               + ", ".join(labels),
