@@ -48,3 +48,11 @@ def test_no_manifest_where_the_command_failed(tmp_path, monkeypatch, capsys):
     assert main(["course", "--trials", "1", "--layout", str(bad), "--out", "x"]) == 2
     assert not (tmp_path / "x").exists()
     assert "--layout" in capsys.readouterr().err
+
+
+def test_run_says_where_its_results_went(tmp_path, capsys):
+    assert main(["run", "--backend", "sim", "--seconds", "2"]) == 0
+    assert "nothing was saved: --log FILE.csv" in capsys.readouterr().out
+    log = tmp_path / "r.csv"
+    assert main(["run", "--backend", "sim", "--seconds", "2", "--log", str(log)]) == 0
+    assert f"log written to {log}" in capsys.readouterr().out and log.stat().st_size > 0

@@ -1390,6 +1390,9 @@ def _run(args: argparse.Namespace) -> int:
         return summary
     for k, v in summary.items():
         print(f"{k}: {_human(v)}")
+    print(f"log written to {args.log}" if args.log is not None else
+          "nothing was saved: --log FILE.csv keeps the run's log (every tick's commands, "
+          "angles, frequency and body pose)")
     timing = summary.get("timing")
     if timing and timing["warning"]:
         print(f"locoadapt: warning: {timing['late_ticks']} of {timing['ticks']} ticks were "
