@@ -1,15 +1,17 @@
 """The README runs (issue 23): every command of the shell blocks of README.md,
-docs/replay.md and docs/real_robot.md is executed, in the order the texts give them, in
-one fresh folder (so a command that needs an earlier one's output finds it only if the
-text runs that one first), and what it writes is checked against what the text says.
+docs/replay.md and docs/real_robot.md is executed, in the order the texts give them, and
+what it writes is checked against what the text says. The commands run in independent
+parts (:data:`PARTS`), each in a fresh folder, so that the suite's workers share them; a
+part holds every command whose output a later command of it reads, so a command that needs
+an earlier one's output finds it only if the text runs that one first.
 
 How each command runs is :data:`PLAN`, keyed by the command as written. A command added to
 a text without an entry here, or an entry whose command left the texts, fails
 :func:`test_every_documented_command_has_a_plan`: a README change that breaks a command
 fails CI. A plan is one of
 
-- :class:`Run`: the command itself, in this process (``locoadapt ARGS`` is
-  ``locoadapt.cli.main(ARGS)``; ``python -m``, ``make`` recipes and benchmarks run as
+- :class:`Run`: the command itself (``locoadapt ARGS``, also in a ``make`` recipe, is
+  ``locoadapt.cli.main(ARGS)`` in this process; ``python -m`` and the benchmarks run as
   processes), with the substitution the entry names: small counts where the text's own
   would take minutes (``--trials 10`` -> ``--trials 1`` on :func:`tiny_course`, a 1 m
   straight of 20 s), never a changed meaning. Each substitution has its reason beside it.
@@ -24,7 +26,7 @@ The README's ```python blocks run too (:func:`test_the_python_blocks_run`), as w
 
 The times the README gives for long commands are those of the commands as written
 (measured on this 2-core machine and named there); this test's own time per command is
-printed with ``-s`` (about 2 minutes of CPU in all).
+printed with ``-s`` (about 3 minutes of CPU in all, alone on an idle machine).
 """
 
 from __future__ import annotations
