@@ -274,6 +274,9 @@ def _cases() -> list[Case]:
         C(2, "layout-missing", f"course --layout {i}/missing.json", "not found"),
         C(2, "layout-is-folder", f"course --layout {i}/adir", "is a folder"),
         C(2, "layout-not-json", f"course --layout {i}/afile", "not valid JSON"),
+        C(2, "reproduce-layout-missing", f"reproduce --layout {i}/missing.json", "not found"),
+        C(2, "reproduce-layout-bad", f"reproduce --layout {i}/layout-"
+          f"{next(iter(LAYOUT_MUTATIONS))}.json", next(iter(LAYOUT_MUTATIONS.values()))[2]),
     ]
     # 6: counts
     big = "1000000000000"

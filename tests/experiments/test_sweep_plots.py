@@ -43,7 +43,14 @@ def _rows():
     return rows
 
 
-def test_sweep_figure_bounds_fractions_and_marks_missing_points(tmp_path, monkeypatch):
+SPEC = SweepSpec(kind="course", trials=4, grid={"frequency_hz": [0.3, 1.0, 1.6]})
+COLUMNS = ["point", "trial", "status", "reason", "frequency_hz", "course.completed",
+           "course.time_to_finish_s"]
+
+
+def _figure_axes(tmp_path, monkeypatch, rows) -> tuple[list, dict]:
+    """The sweep figure of ``rows`` (written to ``tmp_path``): its paths and its visible
+    panels by metric."""
     captured = {}
     real_save = plt.Figure.savefig
 
@@ -52,13 +59,15 @@ def test_sweep_figure_bounds_fractions_and_marks_missing_points(tmp_path, monkey
         return real_save(fig, *args, **kwargs)
 
     monkeypatch.setattr(plt.Figure, "savefig", keep)
-    spec = SweepSpec(kind="course", trials=4, grid={"frequency_hz": [0.3, 1.0, 1.6]})
-    columns = ["point", "trial", "status", "reason", "frequency_hz", "course.completed",
-               "course.time_to_finish_s"]
-    (path,) = sweep_figures(tmp_path, spec, columns, _rows())
-    assert path.exists() and path.name == "frequency_hz.png"
+    paths = sweep_figures(tmp_path, SPEC, COLUMNS, rows)
     axes = {ax.get_title().split("\n")[0].split(" (")[0]: ax
             for ax in captured["fig"].axes if ax.get_visible()}
+    return paths, axes
+
+
+def test_sweep_figure_bounds_fractions_and_marks_missing_points(tmp_path, monkeypatch):
+    (path,), axes = _figure_axes(tmp_path, monkeypatch, _rows())
+    assert path.exists() and path.name == "frequency_hz.png"
     done = axes["course.completed"]
     assert "Wilson" in done.get_title()
     for coll in done.collections:             # the error bars' segments
@@ -89,21 +98,8 @@ def test_plotted_points_are_the_summary_tables_means(tmp_path, monkeypatch):
     """Each plotted point is the mean over the configuration's ok trials with a finite
     value, as ``summary.csv`` computes it (``SweepLog.write_summary``): 1/4, 4/4 and 0/4
     completed; finish times 100 s (one trial) and 101.5 s (four), none at 1.6 Hz."""
-    captured = {}
-    real_save = plt.Figure.savefig
-
-    def keep(fig, *args, **kwargs):
-        captured["fig"] = fig
-        return real_save(fig, *args, **kwargs)
-
-    monkeypatch.setattr(plt.Figure, "savefig", keep)
-    spec = SweepSpec(kind="course", trials=4, grid={"frequency_hz": [0.3, 1.0, 1.6]})
-    columns = ["point", "trial", "status", "reason", "frequency_hz", "course.completed",
-               "course.time_to_finish_s"]
     rows = _rows()
-    sweep_figures(tmp_path, spec, columns, rows)
-    axes = {ax.get_title().split("\n")[0].split(" (")[0]: ax
-            for ax in captured["fig"].axes if ax.get_visible()}
+    _, axes = _figure_axes(tmp_path, monkeypatch, rows)
     for metric in ("course.completed", "course.time_to_finish_s"):
         (bars,) = axes[metric].containers
         line = bars.lines[0]
