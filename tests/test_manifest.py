@@ -7,7 +7,8 @@ from __future__ import annotations
 import json
 from importlib import metadata
 
-from locoadapt.cli import MANIFEST_NAME, main
+from locoadapt.cli import main
+from locoadapt.manifest import MANIFEST_NAME
 from locoadapt.tasks.course import CourseLayout, Section
 
 

@@ -45,7 +45,8 @@ from pathlib import Path
 
 import pytest
 
-from locoadapt.cli import MANIFEST_NAME, main
+from locoadapt.cli import main
+from locoadapt.manifest import MANIFEST_NAME
 from locoadapt.sim.render import rendering_available
 from locoadapt.tasks.course import default_course
 

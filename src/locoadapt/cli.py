@@ -716,51 +716,10 @@ _INVOCATION: dict[str, Any] = {}
 """The running command: its command line and parsed options (set by :func:`_main`), for the
 output folder's manifest."""
 
-MANIFEST_NAME = "manifest.json"
-"""Written into every output folder when its command finishes: :func:`write_manifest`."""
-
-MANIFEST_PACKAGES = ("mujoco", "numpy", "scipy", "matplotlib", "gymnasium", "ray",
-                     "dynamixel-sdk")
-
-
-def write_manifest(out: Path) -> Path:
-    """``OUT/manifest.json``: the command line that made the folder, every option's value
-    (defaults included, so the seed is there), locoadapt's and its dependencies' versions,
-    Python and the platform, and when it finished (UTC). One per folder: a later command
-    into the same folder replaces it with its own."""
-    import datetime
-    import platform
-    from importlib import metadata
-
-    from locoadapt.io import save_json_atomic
-
-    versions = {}
-    for name in ("locoadapt", *MANIFEST_PACKAGES):
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    options = {k: (str(v) if isinstance(v, Path) else v)
-               for k, v in sorted(vars(_INVOCATION.get("options", argparse.Namespace())
-                                       ).items())}
-    options = {k: (v if isinstance(v, (str, int, float, bool, type(None))) else repr(v))
-               for k, v in options.items()}
-    return save_json_atomic(out / MANIFEST_NAME, {
-        "format": "locoadapt-manifest-1",
-        "command": ["locoadapt", *_INVOCATION.get("argv", [])],
-        "options": options,
-        "cwd": os.getcwd(),
-        "finished_utc": datetime.datetime.now(datetime.UTC).isoformat(
-            timespec="seconds"),
-        "versions": versions,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-    })
-
 
 class _RunFolder:
     """The output folder's lock for a ``with`` block; a block that ends without an error
-    also leaves the folder's manifest (:func:`write_manifest`), if it wrote anything."""
+    also leaves the folder's manifest (:mod:`locoadapt.manifest`), if it wrote anything."""
 
     def __init__(self, out: Path, option: str):
         from locoadapt.paths import OutputLock
@@ -772,12 +731,14 @@ class _RunFolder:
         return self.lock.acquire()
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        from locoadapt.manifest import MANIFEST_NAME, write_manifest
         from locoadapt.paths import LOCK_NAME
 
         try:
             if exc_type is None and any(p.name not in (LOCK_NAME, MANIFEST_NAME)
                                         for p in self.out.iterdir()):
-                write_manifest(self.out)
+                write_manifest(self.out, _INVOCATION.get("argv", []),
+                               vars(_INVOCATION.get("options", argparse.Namespace())))
         finally:
             self.lock.release()
 
