@@ -326,7 +326,7 @@ def _make_recipe(target: str) -> list[list[str]]:
     return lines
 
 
-def _run_make(target: str, cwd: Path, capsys) -> None:
+def _run_make(target: str, cwd: Path) -> None:
     for tokens in _make_recipe(target):
         if tokens[0] == "locoadapt":
             args = tokens[1:]
@@ -359,11 +359,9 @@ def _check_writes(cwd: Path, cmd: str, plan: Run) -> None:
     for rel in plan.writes:
         path = cwd / rel
         assert path.exists() and path.stat().st_size > 0, f"{cmd}: {rel} not written"
-        folder = path.parent
-        while folder != cwd and not (folder / MANIFEST_NAME).exists():
-            folder = folder.parent
-        if rel.startswith("runs/") and path.suffix != ".mp4":
-            assert (folder / MANIFEST_NAME).exists(), f"{cmd}: no manifest for {rel}"
+        if rel.startswith("runs/") and path.suffix != ".mp4":   # a folder's output
+            assert any((d / MANIFEST_NAME).exists() for d in path.parents
+                       if cwd in d.parents), f"{cmd}: no manifest for {rel}"
 
 
 def _the_given(layout, **_):
@@ -372,7 +370,7 @@ def _the_given(layout, **_):
 
 def _run_one(source: str, cmd: str, tokens: list[str], cwd: Path, capsys) -> None:
     if tokens[0] == "make":
-        _run_make(tokens[1], cwd, capsys)
+        _run_make(tokens[1], cwd)
     elif tokens[0] in (".venv/bin/python", "python"):
         _process([sys.executable, *tokens[1:]], cwd, cmd)
     else:
