@@ -171,6 +171,8 @@ def inputs(tmp_path_factory) -> Path:
     (d / "weights-empty.json").write_text("")
     (d / "weights-latin1.json").write_bytes('{"task": "caf\xe9"}'.encode("latin-1"))
     (d / "weights-empty-dir").mkdir()
+    (d / "study-part" / "learn-pibb-fixed").mkdir(parents=True)   # a study with one variant
+    (d / "study-part" / "learn-pibb-fixed" / "weights.json").write_text(text)
     _checkpoints(d)
     return d
 
@@ -351,6 +353,18 @@ def _cases() -> list[Case]:
         C(9, "run-port-with-sim", "run --port /dev/ttyUSB0", "--port"),
         C(9, "run-calibration-with-sim", f"run --calibration {i}/afile", "--calibration"),
         C(9, "learn-walk-with-base", "learn walk --base runs/x", "--base"),
+        C(9, "reproduce-weights-with-learn", f"reproduce --learn --weights {i}/adir",
+          "not with --learn"),
+        C(8, "reproduce-weights-nan", f"reproduce --quick --weights {i}/weights-nan.json",
+          "NaN"),
+        C(0, "study-unknown-variant", "study learning --variants pibb-dil,sgd-fixed",
+          "--variants"),
+        C(1, "study-base-study-lacks-a-variant", f"study learning --task steer --base "
+          f"{i}/study-part --out {i}/adir/s", "learn-cmaes-fixed"),
+        C(1, "study-combine-nothing", f"study combine {i}/adir {i}/study-part --out "
+          f"{i}/adir/c", "no learning variant"),
+        C(1, "study-fixed-from-not-reproduce", f"study course --fixed-from {i}/adir --out "
+          f"{i}/adir/f", "data.json"),
     ]
     return cases
 

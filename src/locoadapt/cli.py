@@ -147,6 +147,7 @@ def _fraction(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     from locoadapt.sim.randomize import VARIATIONS
     from locoadapt.tasks import TASKS, learnable_tasks
+    from locoadapt.tasks.course import NAMED_COURSES
 
     p = _Parser(prog="locoadapt", description=(
         "Adaptive CPG-based locomotion of the MORF hexapod in MuJoCo: CPG-RBF motor patterns "
@@ -247,6 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--layout", type=_input_path, default=None,
                     help="course layout JSON file (default: the paper's course, or with "
                     "--quick its 3 m version)")
+    rp.add_argument("--weights", type=_input_spec, default=None,
+                    help="weights file or folder the controllers run (default the shipped "
+                    "ones; not with --learn), e.g. one of `study combine`'s")
     rp.add_argument("--sensitivity", action="store_true",
                     help="also rerun the claim table with the model's uncertain constants "
                          "changed (7 variants, ~30 min on 2 cores): the robustness column")
@@ -451,8 +455,34 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--iterations", type=_positive_int, default=100)
     sl.add_argument("--rollouts", type=_positive_int, default=8)
     sl.add_argument("--seed", type=_non_negative_int, default=0)
-    sl.add_argument("--base", type=str, default=None)
+    sl.add_argument("--base", type=str, default=None,
+                    help="the frozen base (a weights file or learn run), or a walk learning "
+                    "study's folder: each variant then starts from its own walk")
+    sl.add_argument("--variants", default=None, metavar="NAMES",
+                    help="comma-separated subset of pibb-fixed,cmaes-fixed,pibb-dil "
+                    "(default all)")
+    sl.add_argument("--no-eval", action="store_true",
+                    help="skip the evaluation of each variant's final weights")
     sl.add_argument("--threads", type=_non_negative_int, default=0)
+    so = st_sub.add_parser("course", help="DIL, DIL boost and AFO on the course against the "
+                           "fixed 0.30 and 1.6 Hz: the claims, rise, slow-zone drop")
+    so.add_argument("--course", choices=sorted(NAMED_COURSES), default="paper",
+                    help="paper (45 m straight) or short (the paper's proportions, 6 m)")
+    so.add_argument("--trials", type=_positive_int, default=10)
+    so.add_argument("--seed", type=_non_negative_int, default=0)
+    so.add_argument("--variation", choices=sorted(VARIATIONS), default="default")
+    so.add_argument("--weights", type=_input_spec, default=None)
+    so.add_argument("--fixed-from", type=_input_path, default=None, metavar="REPRODUCE_DIR",
+                    help="take the fixed controllers' trials from a reproduce run of the same "
+                    "settings (its data.json) instead of running them")
+    so.add_argument("--out", type=Path, default=None, help="default runs/fw-course-COURSE")
+    so.add_argument("--threads", type=_non_negative_int, default=0)
+    sc = st_sub.add_parser("combine", help="one combined weights file per learning variant "
+                           "(walk study + module studies), for --weights")
+    sc.add_argument("walk", type=_input_path, help="the walk learning study's folder")
+    sc.add_argument("modules", type=_input_path, nargs="+",
+                    help="the module learning studies' folders (steer, climb)")
+    sc.add_argument("--out", type=Path, default=Path("runs/fw-weights"))
     return p
 
 
@@ -1059,7 +1089,7 @@ def _print_eval(console, rep: dict) -> None:
     for c in cols:
         table.add_column(c)
     keys = ["reward", "speed_mps", "tracking_error", "roll", "tilt", "slippage",
-            "heading_error_last5s_rad", "on_plate", "fell"]
+            *rep["with"].get("success_measures", ()), "fell"]
     for k in keys:
         if k not in rep["with"]:
             continue
@@ -1218,7 +1248,13 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"claim table written to {written}")
         return 0
     from locoadapt.experiments.reproduce import SENSITIVITY_VARIANTS, quick_course
+    from locoadapt.tasks import get_task
     from locoadapt.tasks.course import CourseLayout, default_course
+
+    if args.weights is not None:
+        if args.learn:
+            raise UserError("--weights: not with --learn (which learns the weights it runs)")
+        _weights(args.weights, modules=get_task("course").uses_modules)
 
     trials = args.trials or (2 if args.quick else 10)
     with _reading("--layout"):
@@ -1246,7 +1282,7 @@ def _reproduce(args: argparse.Namespace) -> int:
                                          threads=args.threads, trials=args.trials,
                                          sensitivity=args.sensitivity, variants=variants,
                                          physics_timestep_s=args.physics_timestep,
-                                         layout=given))
+                                         layout=given, weights=args.weights))
     print(f"report written to {path}")
     return 0
 
@@ -1504,13 +1540,50 @@ def _study(args: argparse.Namespace) -> int:
         out = _out_dir(args.out)
         with _locked(out):
             rows = fw.rise_study(out, args.seconds, args.trials, args.threads)
+    elif args.study == "course":
+        from locoadapt.experiments import adaptive_course as ac
+        from locoadapt.sim.randomize import VARIATIONS
+        from locoadapt.tasks import get_task
+        from locoadapt.tasks.course import NAMED_COURSES
+
+        out = _out_dir(args.out or Path("runs") / f"fw-course-{args.course}")
+        budget.check_threads(args.threads)
+        weights = _weights(args.weights, modules=get_task("course").uses_modules)
+        layout = NAMED_COURSES[args.course]()
+        variation = VARIATIONS[args.variation]
+        if args.fixed_from is not None:
+            ac.fixed_from_reproduce(args.fixed_from, args.trials, args.seed, layout, variation,
+                                    weights)
+        runs = len(ac.ADAPTIVE_CONTROLLERS) + (0 if args.fixed_from else 2)
+        _check_sim_budget(f"--trials {args.trials}", args.trials, layout.max_time_s,
+                          budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs,
+                          kept=1, hint="one controller at a time")
+        with _locked(out):
+            result = ac.course_study(out, weights, layout, args.trials, args.seed,
+                                     variation, args.threads,
+                                     args.fixed_from, course_name=args.course)
+        print((out / "course.md").read_text())
+        print(f"outputs in {out} ({len(result['controllers'])} adaptive controllers)")
+        return 0
+    elif args.study == "combine":
+        out = _out_dir(args.out)
+        fw.combinable(args.walk, args.modules)
+        with _locked(out):
+            made = fw.combine_study(args.walk, args.modules, out)
+        for name, path in made.items():
+            print(f"{name}: {path}")
+        print(f"outputs in {out}")
+        return 0
     else:
         out = _out_dir(args.out or Path("runs") / f"fw-learn-{args.task}")
-        if args.base is not None:
-            _weights(args.base)
+        variants = fw.parse_variants(args.variants)
+        bases = fw.variant_bases(args.base, variants)
+        for base in {b for b in bases.values() if b is not None}:
+            _weights(base)
         with _locked(out):
             rows = fw.learning_study(out, args.task, args.runs, args.iterations,
-                                     args.rollouts, args.seed, args.base, args.threads)
+                                     args.rollouts, args.seed, args.base, args.threads,
+                                     variants=variants, evaluate=not args.no_eval)
     for row in fw.json_rows(rows):
         print(json.dumps(row))
     print(f"outputs in {out}")

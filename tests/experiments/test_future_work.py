@@ -1,6 +1,8 @@
 """The future-work studies at a tiny size (the commands work and write their tables and
 figures; the real sizes are in the README): rise (DIL, DIL boost, AFO on a 12 s straight)
-and learning (PI^BB, CMA-ES, PI^BB with the DIL: 2 runs x 2 iterations x 2 rollouts)."""
+and learning (PI^BB, CMA-ES, PI^BB with the DIL: 2 runs x 2 iterations x 2 rollouts, each
+variant's weights evaluated; then steer from each variant's own walk, 1 x 1 x 2, and the
+combined weights per variant)."""
 
 import json
 
@@ -8,14 +10,22 @@ import numpy as np
 import pytest
 
 from locoadapt.cli import main
+from locoadapt.errors import UserError
 from locoadapt.experiments.future_work import (
+    EVALUATION_ROLLOUTS,
+    LEARNING_VARIANTS,
     RISE_CONTROLLERS,
+    combinable,
+    combine_study,
     iterations_to_fraction,
     learning_study,
     paired_p,
+    parse_variants,
     rise_metrics,
     rise_study,
+    variant_bases,
 )
+from locoadapt.learn.weights import load_weights
 
 
 def test_rise_metrics_on_a_known_curve():
@@ -47,6 +57,42 @@ def test_learning_study_writes_its_table_and_figure(tmp_path):
     assert cfg["optimizer"] == "cmaes"
     again = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
     assert [r["final_reward_mean"] for r in again] == [r["final_reward_mean"] for r in rows]
+    # each variant's final weights evaluated like `locoadapt evaluate walk` (10 rollouts)
+    ev = json.loads((tmp_path / "learn" / "learn-pibb-dil" / "evaluation.json").read_text())
+    assert ev["n"] == EVALUATION_ROLLOUTS and ev["task"] == "walk"
+    assert all(np.isfinite(r["eval_speed_mps_mean"]) for r in rows)
+    # the whole pipeline per variant: steer from each variant's own walk, then combined
+    steer = learning_study(tmp_path / "steer", task="steer", runs=1, iterations=1, rollouts=2,
+                           base=str(tmp_path / "learn"), threads=1, evaluate=False,
+                           variants=parse_variants("pibb-fixed,pibb-dil"))
+    assert [r["base"] for r in steer] == [str(tmp_path / "learn" / f"learn-{v}")
+                                          for v in ("pibb-fixed", "pibb-dil")]
+    made = combine_study(tmp_path / "learn", [tmp_path / "steer"], tmp_path / "weights")
+    assert set(made) == {"pibb-fixed", "pibb-dil"}          # cmaes-fixed has no steer
+    for name, path in made.items():
+        combined = load_weights(path)
+        walk = load_weights(tmp_path / "learn" / f"learn-{name}")
+        learned = load_weights(tmp_path / "steer" / f"learn-{name}")
+        np.testing.assert_array_equal(combined.base, walk.base)
+        np.testing.assert_array_equal(combined.module("steer"), learned.module("steer"))
+
+
+def test_variant_names_and_study_bases(tmp_path):
+    assert parse_variants(None) == tuple(LEARNING_VARIANTS)
+    assert parse_variants("pibb-dil, pibb-fixed") == (("pibb", "fixed"), ("pibb", "dil"))
+    for bad in ("", "sgd-fixed", "pibb-dil,pibb"):
+        with pytest.raises(UserError, match="--variants"):
+            parse_variants(bad)
+    assert variant_bases(None, LEARNING_VARIANTS) == {v: None for v in LEARNING_VARIANTS}
+    assert set(variant_bases("w.json", LEARNING_VARIANTS).values()) == {"w.json"}
+    (tmp_path / "learn-pibb-fixed").mkdir()
+    (tmp_path / "learn-pibb-fixed" / "weights.json").write_text("{}")
+    assert variant_bases(str(tmp_path), [("pibb", "fixed")]) == {
+        ("pibb", "fixed"): str(tmp_path / "learn-pibb-fixed")}
+    with pytest.raises(UserError, match="learn-cmaes-fixed"):
+        variant_bases(str(tmp_path), LEARNING_VARIANTS)
+    with pytest.raises(UserError, match="no learning variant"):
+        combinable(tmp_path, [tmp_path / "none"])
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys):

@@ -13,6 +13,7 @@ tests/experiments/test_convergence.py)."""
 import json
 
 from locoadapt.cli import main
+from locoadapt.learn.weights import shipped_weights_dir
 from locoadapt.experiments import stats as st
 from locoadapt.experiments.reproduce import (
     README_BEGIN,
@@ -56,8 +57,17 @@ def test_reproduce_quick(tmp_path, capsys):
                                              for r in table["claims"])
     assert render_table(table) in report
     # judged again from data.json (no simulation): the same claim table
-    rejudge(ReproduceConfig(out=out, quick=True))
+    rejudge(ReproduceConfig(out=out, quick=True, physics_timestep_s=1 / 480))
     assert json.loads((out / "claims.json").read_text()) == table
+    # run again with the same weights given as a folder: the saved trials are reused (the
+    # key names the weights by their values), and the report names the weights given
+    capsys.readouterr()
+    assert main(["reproduce", "--quick", "--physics-timestep", PIPELINE_TIMESTEP,
+                 "--weights", str(shipped_weights_dir()), "--out", str(out)]) == 0
+    assert "are reused" in capsys.readouterr().out
+    assert json.loads((out / "claims.json").read_text()) == table
+    assert f"given ({shipped_weights_dir()})" in (out / "report.md").read_text()
+    assert not (out / "timing.json").read_text().count("course: DIL")
     # the README's table, rendered from claims.json between the markers
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{README_BEGIN}\n{README_END}\nend\n")

@@ -70,8 +70,9 @@ def rollouts(task: Task, weights: WeightSet, n: int, seed: int,
 
 def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:
     """Metrics, reward terms and reward of evaluation rollouts (mean, std, values; a null
-    value has its reason under ``"null"``, by rollout), the task's success measures, how
-    many fell, and the rollouts that went unstable (``"unstable"``: rollout and reason)."""
+    value has its reason under ``"null"``, by rollout), the task's success measures (their
+    names under ``"success_measures"``), how many fell, and the rollouts that went unstable
+    (``"unstable"``: rollout and reason)."""
     rec = res.episode.recording
     w = rec.window(task.metrics_start_tick)
     episode = res.episode
@@ -90,7 +91,9 @@ def summarize(task: Task, res: RolloutResult) -> dict[str, Any]:
     out.update({k: metrics.trial_stat(v) for k, v in res.terms.items()})
     windows = task.success_windows_s()
     recorded_s = w["yaw"].shape[1] / task.control_rate_hz
-    for k, v in task.success(w, res.episode.episode).items():
+    success = task.success(w, res.episode.episode)
+    out["success_measures"] = list(success)
+    for k, v in success.items():
         stat = metrics.trial_stat(v)
         nulls = {str(i): (f"the rollout went unstable ({episode.instability(i)})"
                           if res.unstable[i] else

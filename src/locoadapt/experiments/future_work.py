@@ -145,16 +145,93 @@ def paired_p(a: np.ndarray, b: np.ndarray) -> float:
     return float(wilcoxon(a, b).pvalue)
 
 
+def variant_name(optimizer: str, adaptation: str) -> str:
+    """``pibb-fixed``: a learning variant's name (``--variants``) and folder suffix."""
+    return f"{optimizer}-{adaptation}"
+
+
+VARIANT_NAMES = tuple(variant_name(o, a) for o, a in LEARNING_VARIANTS)
+
+
+def parse_variants(text: str | None) -> tuple[tuple[str, str], ...]:
+    """``--variants pibb-fixed,pibb-dil`` -> the variants in :data:`LEARNING_VARIANTS`'s
+    order (None: all); :class:`UserError` naming an unknown one."""
+    if text is None:
+        return tuple(LEARNING_VARIANTS)
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    unknown = [x for x in names if x not in VARIANT_NAMES]
+    if unknown or not names:
+        raise UserError(f"--variants: expected a comma-separated subset of "
+                        f"{', '.join(VARIANT_NAMES)}, got {text!r}")
+    return tuple(v for v in LEARNING_VARIANTS if variant_name(*v) in names)
+
+
+def variant_bases(base: str | None, variants: Sequence[tuple[str, str]]
+                  ) -> dict[tuple[str, str], str | None]:
+    """The frozen base of each variant: ``base`` itself (a weights file or a learn run),
+    or, when ``base`` is the folder of a walk learning study, each variant's own walk
+    (``BASE/learn-VARIANT``): the variants are then whole pipelines (walk, then the module,
+    each with that optimizer and frequency adaptation). :class:`UserError` when a study
+    folder lacks a variant's walk."""
+    if base is None:
+        return {v: None for v in variants}
+    root = Path(base)
+    own = {v: root / f"learn-{variant_name(*v)}" for v in variants}
+    if not (root.is_dir() and any(f.is_dir() for f in root.glob("learn-*-*"))):
+        return {v: base for v in variants}
+    missing = [str(f / "weights.json") for f in own.values() if not (f / "weights.json").exists()]
+    if missing:
+        raise UserError(f"--base {base}: a learning study's folder, but it has no "
+                        f"{', '.join(missing)} (learn that variant's walk first)")
+    return {v: str(f) for v, f in own.items()}
+
+
+EVALUATION_ROLLOUTS = 10
+"""Each variant's final weights are evaluated like ``locoadapt evaluate`` (10 seeded
+rollouts at the learning frequency 0.30 Hz, with and without the task's module)."""
+
+
+def evaluate_variant(folder: Path, task: str, threads: int = 0) -> dict[str, Any]:
+    """``locoadapt evaluate TASK --weights FOLDER`` (10 rollouts, seed 0), kept as
+    ``FOLDER/evaluation.json`` (reused when present)."""
+    from locoadapt.experiments.evaluate import EvaluateConfig, evaluate
+    from locoadapt.learn.weights import load_weights
+
+    path = folder / "evaluation.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    rep = evaluate(EvaluateConfig(task=task, rollouts=EVALUATION_ROLLOUTS, threads=threads),
+                   load_weights(folder))
+    save_json_atomic(path, rep)
+    return rep
+
+
+def evaluation_columns(rep: Mapping[str, Any]) -> dict[str, Any]:
+    """The study table's evaluation columns: reward, speed, tracking error and the task's
+    success measures (mean and std over the rollouts, with the modules on)."""
+    out = {}
+    for key in ("reward", "speed_mps", "tracking_error", *rep["with"].get("success_measures", ())):
+        stat = rep["with"][key]
+        out[f"eval_{key}_mean"], out[f"eval_{key}_std"] = stat["mean"], stat["std"]
+    out["eval_fell"] = rep["with"]["fell"]
+    return out
+
+
 def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int = 100,
                    rollouts: int = 8, seed: int = 0, base: str | None = None,
-                   threads: int = 0) -> list[dict[str, Any]]:
-    """Run the learning study into ``out`` (see the module docstring); returns its rows."""
+                   threads: int = 0, variants: Sequence[tuple[str, str]] | None = None,
+                   evaluate: bool = True) -> list[dict[str, Any]]:
+    """Run the learning study into ``out`` (see the module docstring); returns its rows.
+    ``base``: see :func:`variant_bases`; ``variants`` (default all); ``evaluate``: each
+    variant's final weights also through :func:`evaluate_variant`."""
+    variants = tuple(variants or LEARNING_VARIANTS)
+    bases = variant_bases(base, variants)
     per_variant = {}
-    for optimizer, adaptation in LEARNING_VARIANTS:
+    for optimizer, adaptation in variants:
         cfg = LearnConfig(task=task, iterations=iterations, rollouts=rollouts, runs=runs,
-                          seed=seed, base=base, optimizer=optimizer,
+                          seed=seed, base=bases[(optimizer, adaptation)], optimizer=optimizer,
                           frequency_adaptation=adaptation)
-        folder = out / f"learn-{optimizer}-{adaptation}"
+        folder = out / f"learn-{variant_name(optimizer, adaptation)}"
         resume = has_checkpoint(folder)
         t0 = time.perf_counter()
         if not (resume and (folder / "weights.json").exists()):
@@ -166,29 +243,32 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
         curves = np.zeros((runs, iterations))
         for row in progress:
             curves[int(row["run"]), int(row["iteration"])] = float(row["reward_mean"])
+        ev = evaluation_columns(evaluate_variant(folder, task, threads)) if evaluate else {}
         per_variant[(optimizer, adaptation)] = (
-            np.asarray(meta["final_reward_per_run"]), curves, wall)
-    ref_final = per_variant[LEARNING_VARIANTS[0]][0]
+            np.asarray(meta["final_reward_per_run"]), curves, wall, ev)
+    ref = per_variant.get(LEARNING_VARIANTS[0])
     rows = []
-    for (optimizer, adaptation), (final, curves, wall) in per_variant.items():
+    for (optimizer, adaptation), (final, curves, wall, ev) in per_variant.items():
         its = [iterations_to_fraction(c) for c in curves]
         rows.append({"optimizer": optimizer, "frequency_adaptation": adaptation,
                      "runs": runs, "iterations": iterations, "rollouts": rollouts,
+                     "base": bases[(optimizer, adaptation)],
                      "final_reward_mean": float(final.mean()),
                      "final_reward_std": float(final.std()),
                      "iterations_to_90_mean": float(np.mean(its)),
                      "iterations_to_90_std": float(np.std(its)),
                      "wall_s_this_session": wall,
-                     "paired_p_vs_pibb_fixed": paired_p(final, ref_final)
-                     if (optimizer, adaptation) != LEARNING_VARIANTS[0] else float("nan")})
+                     "paired_p_vs_pibb_fixed": paired_p(final, ref[0])
+                     if ref is not None and (optimizer, adaptation) != LEARNING_VARIANTS[0]
+                     else float("nan"), **ev})
     _write_csv(out / "learning.csv", rows)
     save_json_atomic(out / "learning.json", {"task": task, "seed": seed, "rows": json_rows(rows)})
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(per_variant), figsize=(4 * len(per_variant), 3.2),
                              sharey=True, squeeze=False)
-    for ax, ((optimizer, adaptation), (_, curves, _)) in zip(axes[0], per_variant.items(),
-                                                            strict=True):
+    for ax, ((optimizer, adaptation), (_, curves, _, _)) in zip(axes[0], per_variant.items(),
+                                                               strict=True):
         it = np.arange(iterations)
         m, s = curves.mean(axis=0), curves.std(axis=0)
         ax.plot(it, m)
@@ -201,6 +281,46 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return rows
+
+
+def combinable(walk: Path, modules: Sequence[Path]) -> dict[str, list[Path]]:
+    """Variant name -> its learn folders (walk first, then each of ``modules``), for every
+    variant that has weights in the walk study ``walk`` and in every module study;
+    :class:`UserError` when no variant has."""
+    found = {}
+    for optimizer, adaptation in LEARNING_VARIANTS:
+        name = variant_name(optimizer, adaptation)
+        folders = [Path(p) / f"learn-{name}" for p in (walk, *modules)]
+        if all((f / "weights.json").is_file() for f in folders):
+            found[name] = folders
+    if not found:
+        raise UserError(f"study combine: no learning variant ({', '.join(VARIANT_NAMES)}) has "
+                        f"weights.json in {walk} and in " + ", ".join(str(m) for m in modules)
+                        + " (folders learn-VARIANT of `study learning`)")
+    return found
+
+
+def combine_study(walk: Path, modules: Sequence[Path], out: Path) -> dict[str, Path]:
+    """Per variant of :func:`combinable`: ``OUT/VARIANT/combined.json``, the base from that
+    variant's walk and each module from that variant's module run (as ``make weights``
+    ships them), for ``course --weights``, ``reproduce --weights`` and ``study course
+    --weights``. Returns variant -> file."""
+    from locoadapt.learn.weights import load_weights, merge_learned
+    from locoadapt.tasks import get_task
+
+    made = {}
+    for name, folders in combinable(walk, modules).items():
+        learned = []
+        for f in folders[1:]:
+            cfg = json.loads((f / "config.json").read_text())
+            learned.append((get_task(cfg["task"]).learns, load_weights(f)))
+        combined = merge_learned(load_weights(folders[0]), learned)
+        combined.meta = {**combined.meta, "task": "combined",
+                         "created_by": f"locoadapt study combine ({name}: "
+                                       + ", ".join(str(f) for f in folders) + ")"}
+        (out / name).mkdir(parents=True, exist_ok=True)
+        made[name] = combined.save(out / name / "combined.json")
+    return made
 
 
 def json_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

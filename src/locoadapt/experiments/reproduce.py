@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import json
 import time
 from collections.abc import Mapping, Sequence
@@ -56,7 +57,13 @@ from locoadapt.experiments.course import (
 )
 from locoadapt.experiments.phases import PhaseClock
 from locoadapt.io import save_figure, save_json_atomic, write_text_atomic
-from locoadapt.learn.weights import WeightSet, load_shipped, merge_learned, shipped_weights_dir
+from locoadapt.learn.weights import (
+    WeightSet,
+    load_shipped,
+    load_weights,
+    merge_learned,
+    shipped_weights_dir,
+)
 from locoadapt.robots.calibration import calibration_lines
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.tasks import learning_order
@@ -217,6 +224,9 @@ class ReproduceConfig:
     variants: tuple[Variant, ...] = SENSITIVITY_VARIANTS
     layout: CourseLayout | None = None
     """The course (None: the paper's, or with ``quick`` :func:`quick_course`)."""
+    weights: Path | None = None
+    """The weights the controllers run (a weights file or folder; None: the shipped ones,
+    or with ``learn`` the ones learned in this run)."""
 
     @property
     def n_trials(self) -> int:
@@ -618,23 +628,28 @@ def reproduce(cfg: ReproduceConfig) -> Path:
         source = f"learned in this run ({out}/learn-*)"
         learn_dirs = [out / f"learn-{t.name}" for t in learning_order()]
     else:
-        weights = load_shipped()
-        source = f"shipped with locoadapt ({shipped_weights_dir()}); pass --learn to relearn"
+        weights, source = given_weights(cfg)
         learn_dirs = []
-        print(f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
+        print(f"using the given weights: {cfg.weights}" if cfg.weights is not None else
+              f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
     trials = cfg.n_trials
     layout = cfg.course()
-    runs = run_controllers(weights, layout, trials, cfg.seed, cfg.variation, cfg.threads,
-                           physics_timestep_s=cfg.physics_timestep_s, clock=clock)
-    with clock.phase("course outputs (tables, figures, replay)"):
-        write_outputs(out / "course", runs, layout)
+    key = _variant_key(cfg, layout, Variant("base"), weights)
+    data = None if cfg.learn else saved_base(out, key)
+    if data is not None:
+        print(f"the course trials of {out / 'data.json'} (the same settings and weights) "
+              f"are reused; delete it to run them again")
+    else:
+        runs = run_controllers(weights, layout, trials, cfg.seed, cfg.variation, cfg.threads,
+                               physics_timestep_s=cfg.physics_timestep_s, clock=clock)
+        with clock.phase("course outputs (tables, figures, replay)"):
+            write_outputs(out / "course", runs, layout)
+        data = collect(runs)
+        save_json_atomic(out / "data.json", {"key": key, "data": data})
     from locoadapt.experiments import delay
 
     with clock.phase("servo delay (measured response)"):
         delay.write(out / "delay", delay.measure(weights.robot))   # from the servos' response
-    data = collect(runs)
-    save_json_atomic(out / "data.json", {"key": _variant_key(cfg, layout, Variant("base")),
-                                         "data": data})
     sens = None
     if cfg.sensitivity:
         with clock.phase(f"sensitivity ({len(cfg.variants)} variants)"):
@@ -651,6 +666,38 @@ def reproduce(cfg: ReproduceConfig) -> Path:
         save_json_atomic(out / "timing.json", clock.to_json())
         return write_report(out, data, cfg, weights.robot, source,
                             time.perf_counter() - t0, fig2, sens)
+
+
+def given_weights(cfg: ReproduceConfig) -> tuple[WeightSet, str]:
+    """The weights of a run without ``learn`` (``cfg.weights``, else the shipped ones) and
+    the report's words for where they came from."""
+    if cfg.weights is not None:
+        return load_weights(cfg.weights), f"given ({cfg.weights})"
+    return (load_shipped(), f"shipped with locoadapt ({shipped_weights_dir()}); pass --learn "
+            f"to relearn")
+
+
+def weights_digest(weights: WeightSet) -> str:
+    """SHA-256 of the weights' values (base, then the modules by name): a saved run is
+    reused only for the weights it ran."""
+    h = hashlib.sha256(np.ascontiguousarray(weights.base, dtype=np.float64).tobytes())
+    for name in sorted(weights.modules):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(weights.modules[name], dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def saved_base(out: Path, key: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The data of ``out``'s earlier run when it was made with ``key`` (the same settings,
+    course and weights) and its course outputs are there; else None."""
+    path = out / "data.json"
+    if not (path.exists() and (out / "course" / "summary.json").exists()):
+        return None
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return saved.get("data") if isinstance(saved, dict) and saved.get("key") == key else None
 
 
 def write_report(out: Path, data: Mapping[str, Any], cfg: ReproduceConfig, robot, source: str,
@@ -695,7 +742,8 @@ def rejudge(cfg: ReproduceConfig) -> Path:
     out = cfg.out
     saved = json.loads((out / "data.json").read_text())
     layout = cfg.course()
-    if saved.get("key") != _variant_key(cfg, layout, Variant("base")):
+    weights, _ = given_weights(cfg)
+    if saved.get("key") != _variant_key(cfg, layout, Variant("base"), weights):
         raise UserError(f"{out / 'data.json'}: made with other settings (seed, trials, "
                         f"variation, course) than these")
     sens = []
@@ -703,11 +751,11 @@ def rejudge(cfg: ReproduceConfig) -> Path:
         path = out / "sensitivity" / f"{v.slug}.json"
         if path.exists():
             s = json.loads(path.read_text())
-            if s.get("key") == _variant_key(cfg, layout, v):
+            if s.get("key") == _variant_key(cfg, layout, v, weights):
                 sens.append((v, judge(s["data"])))
     fig2 = ["fig2_learning.png"] if (out / "fig2_learning.png").exists() else []
     with deferred_interrupts():
-        return write_report(out, saved["data"], cfg, load_shipped().robot,
+        return write_report(out, saved["data"], cfg, weights.robot,
                             f"as in the run that wrote {out / 'data.json'} (judged again)",
                             float("nan"), fig2, sens or None)
 
@@ -731,10 +779,12 @@ def quick_course() -> CourseLayout:
                           max_time_s=QUICK_MAX_TIME_S)
 
 
-def _variant_key(cfg: ReproduceConfig, layout: CourseLayout, v: Variant) -> dict[str, Any]:
+def _variant_key(cfg: ReproduceConfig, layout: CourseLayout, v: Variant, weights: WeightSet
+                 ) -> dict[str, Any]:
     return {"variant": vars(v), "trials": cfg.n_trials, "seed": cfg.seed,
             "variation": vars(cfg.variation), "learn": cfg.learn,
-            "layout": json.loads(json.dumps(layout.to_json()))}
+            "layout": json.loads(json.dumps(layout.to_json())),
+            "physics_timestep_s": cfg.physics_timestep_s, "weights": weights_digest(weights)}
 
 
 def sensitivity(cfg: ReproduceConfig, weights: WeightSet, layout: CourseLayout, out: Path
@@ -746,7 +796,7 @@ def sensitivity(cfg: ReproduceConfig, weights: WeightSet, layout: CourseLayout, 
     done = []
     for v in cfg.variants:
         path = out / "sensitivity" / f"{v.slug}.json"
-        key = _variant_key(cfg, layout, v)
+        key = _variant_key(cfg, layout, v, weights)
         data = None
         if path.exists():
             try:

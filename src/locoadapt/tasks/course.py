@@ -20,6 +20,7 @@ Default layout (metres; the robot starts at the origin facing +x), in the paper'
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -428,6 +429,23 @@ def default_course(step_height_m: float = 0.04, slow_performance: float = 0.7,
         step_positions_m=risers,
         max_time_s=max_time_s,
     )
+
+
+SHORT_STRAIGHT_M = 6.0
+"""The short course's straight (m), the paper's proportions: the straight is a small part of
+the course (the default's 45 m straight is there for the DIL's slow rise, about 100 s); its
+last :data:`SHORT_SETTLED_M` are the settled straight."""
+SHORT_SETTLED_M = 3.0
+
+
+def short_course() -> CourseLayout:
+    """The default course with a 6 m straight (:data:`SHORT_STRAIGHT_M`)."""
+    return default_course(straight_m=SHORT_STRAIGHT_M, settled_m=SHORT_SETTLED_M)
+
+
+NAMED_COURSES: dict[str, Callable[[], CourseLayout]] = {"paper": default_course,
+                                                        "short": short_course}
+"""Courses by name (``study course --course NAME``)."""
 
 
 @dataclass
