@@ -363,6 +363,8 @@ def _cases() -> list[Case]:
           f"{i}/study-part --out {i}/adir/s", "learn-cmaes-fixed"),
         C(1, "study-combine-nothing", f"study combine {i}/adir {i}/study-part --out "
           f"{i}/adir/c", "no learning variant"),
+        C(9, "study-course-and-layout", f"study course --course short --layout "
+          f"{i}/layout.json", "--course"),
         C(1, "study-fixed-from-not-reproduce", f"study course --fixed-from {i}/adir --out "
           f"{i}/adir/f", "data.json"),
     ]

@@ -211,10 +211,32 @@ PLAN: dict[str, Run | Elsewhere | NotRun] = {
     "locoadapt study rise --seconds 120 --out runs/fw-rise": Run(
         replace={"120": ("12",)}, add=("--trials", "1"), why="12 s, 1 trial"),
     "locoadapt study learning --task walk --out runs/fw-walk": Run(
-        add=("--runs", "1", "--iterations", "1", "--rollouts", "2"),
-        why="1 run x 1 iteration x 2 rollouts per optimizer"),
-    "locoadapt study learning --task steer --out runs/fw-steer": Run(
-        add=("--runs", "1", "--iterations", "1", "--rollouts", "2"), why="as walk"),
+        add=("--runs", "1", "--iterations", "1", "--rollouts", "2", "--no-eval"),
+        why="1 run x 1 iteration x 2 rollouts per optimizer, no evaluation of the variants "
+        "(tests/experiments/test_future_work.py evaluates them)",
+        writes=("runs/fw-walk/learning.csv", "runs/fw-walk/learning.png")),
+    "locoadapt study learning --task steer --base runs/fw-walk --out runs/fw-steer": Run(
+        add=("--runs", "1", "--iterations", "1", "--rollouts", "2", "--no-eval"),
+        why="as walk", writes=("runs/fw-steer/learn-pibb-dil/weights.json",)),
+    ("locoadapt study learning --task climb --base runs/fw-walk --variants "
+     "pibb-fixed,pibb-dil --out runs/fw-climb"): Run(
+        add=("--runs", "1", "--iterations", "1", "--rollouts", "2", "--no-eval"),
+        why="as walk", writes=("runs/fw-climb/learning.csv",)),
+    "locoadapt study combine runs/fw-walk runs/fw-steer runs/fw-climb --out runs/fw-weights": Run(
+        writes=("runs/fw-weights/pibb-dil/combined.json",
+                "runs/fw-weights/pibb-fixed/combined.json")),
+    "locoadapt reproduce --weights runs/fw-weights/pibb-dil --out runs/fw-reproduce-dil": Run(
+        add=("--trials", "2", *ON_TINY), why="2 trials, not 10, of the tiny course",
+        writes=("runs/fw-reproduce-dil/report.md",)),
+    "locoadapt study course --fixed-from runs/reproduce --out runs/fw-course-paper": Run(
+        add=("--trials", "2", "--seed", "1", "--variation", "none", *ON_TINY),
+        why="the settings of the part's last reproduce run into runs/reproduce (2 trials, "
+        "seed 1, no variation, the tiny course), whose fixed trials it reuses",
+        writes=("runs/fw-course-paper/course.md", "runs/fw-course-paper/frequency.png")),
+    "locoadapt study course --course short --out runs/fw-course-short": Run(
+        replace={"--course": ("--layout",), "short": (TINY,)}, add=("--trials", "1"),
+        why="1 trial of the tiny course instead of 10 of the short one (which the 0.30 Hz "
+        "controller walks for 10 min)", writes=("runs/fw-course-short/course.json",)),
     "locoadapt course --controller afo --trials 10": Run(
         replace={"10": ("1",)}, add=ON_TINY, why="1 trial of the tiny course"),
     "locoadapt course --beta-rule boost --trials 10": Run(
@@ -387,9 +409,16 @@ PARTS = {
     "learning": (".venv/bin/locoadapt learn walk",
                  ".venv/bin/locoadapt learn steer --base runs/learn-walk", "make weights",
                  "locoadapt study learning --task walk --out runs/fw-walk",
-                 "locoadapt study learning --task steer --out runs/fw-steer"),
+                 "locoadapt study learning --task steer --base runs/fw-walk --out runs/fw-steer",
+                 "locoadapt study learning --task climb --base runs/fw-walk --variants "
+                 "pibb-fixed,pibb-dil --out runs/fw-climb",
+                 "locoadapt study combine runs/fw-walk runs/fw-steer runs/fw-climb --out "
+                 "runs/fw-weights",
+                 "locoadapt reproduce --weights runs/fw-weights/pibb-dil --out "
+                 "runs/fw-reproduce-dil"),
     "reproduce": (".venv/bin/locoadapt reproduce", ".venv/bin/locoadapt replay runs/reproduce",
                   ".venv/bin/locoadapt reproduce --seed 1 --variation none",
+                  "locoadapt study course --fixed-from runs/reproduce --out runs/fw-course-paper",
                   "locoadapt replay runs/reproduce",
                   "locoadapt replay runs/reproduce --trial 3 7 --out cmp.html"),
     "courses": (".venv/bin/locoadapt course --controller dil --trials 10",
@@ -399,7 +428,8 @@ PARTS = {
                 "locoadapt study rise --seconds 120 --out runs/fw-rise",
                 "locoadapt course --controller afo --trials 10",
                 "locoadapt course --beta-rule boost --trials 10",
-                "locoadapt course --controller dil --trials 1 --out runs/dil"),
+                "locoadapt course --controller dil --trials 1 --out runs/dil",
+                "locoadapt study course --course short --out runs/fw-course-short"),
     "sweeps": tuple(c for c in PLAN if " sweep " in c),
 }
 """The :class:`Run` commands in independent parts, each run in its own folder (so the

@@ -468,6 +468,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "fixed 0.30 and 1.6 Hz: the claims, rise, slow-zone drop")
     so.add_argument("--course", choices=sorted(NAMED_COURSES), default="paper",
                     help="paper (45 m straight) or short (the paper's proportions, 6 m)")
+    so.add_argument("--layout", type=_input_path, default=None,
+                    help="course layout JSON file instead of --course")
     so.add_argument("--trials", type=_positive_int, default=10)
     so.add_argument("--seed", type=_non_negative_int, default=0)
     so.add_argument("--variation", choices=sorted(VARIATIONS), default="default")
@@ -907,6 +909,8 @@ _IGNORED = (
     _Ignored("sweep", ("actors_per_node",),
              lambda a, given: a.backend == "local" and a.ray is None,
              "only with --backend ray"),
+    _Ignored("study", ("course",), lambda a, given: "layout" in given,
+             "conflicts with --layout (the course is the layout file's)"),
     _Ignored("physics-study", ("quick",),
              lambda a, given: a.report_only,
              "--report-only rewrites the report of OUT/results.json and simulates nothing"),
@@ -1546,10 +1550,15 @@ def _study(args: argparse.Namespace) -> int:
         from locoadapt.tasks import get_task
         from locoadapt.tasks.course import NAMED_COURSES
 
-        out = _out_dir(args.out or Path("runs") / f"fw-course-{args.course}")
+        from locoadapt.tasks.course import CourseLayout
+
+        name = args.course if args.layout is None else args.layout.stem
+        out = _out_dir(args.out or Path("runs") / f"fw-course-{name}")
         budget.check_threads(args.threads)
         weights = _weights(args.weights, modules=get_task("course").uses_modules)
-        layout = NAMED_COURSES[args.course]()
+        with _reading("--layout"):
+            layout = (NAMED_COURSES[args.course]() if args.layout is None
+                      else CourseLayout.load(args.layout))
         variation = VARIATIONS[args.variation]
         if args.fixed_from is not None:
             ac.fixed_from_reproduce(args.fixed_from, args.trials, args.seed, layout, variation,
@@ -1561,7 +1570,7 @@ def _study(args: argparse.Namespace) -> int:
         with _locked(out):
             result = ac.course_study(out, weights, layout, args.trials, args.seed,
                                      variation, args.threads,
-                                     args.fixed_from, course_name=args.course)
+                                     args.fixed_from, course_name=name)
         print((out / "course.md").read_text())
         print(f"outputs in {out} ({len(result['controllers'])} adaptive controllers)")
         return 0
