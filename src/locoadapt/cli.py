@@ -1548,9 +1548,7 @@ def _study(args: argparse.Namespace) -> int:
         from locoadapt.experiments import adaptive_course as ac
         from locoadapt.sim.randomize import VARIATIONS
         from locoadapt.tasks import get_task
-        from locoadapt.tasks.course import NAMED_COURSES
-
-        from locoadapt.tasks.course import CourseLayout
+        from locoadapt.tasks.course import NAMED_COURSES, CourseLayout
 
         name = args.course if args.layout is None else args.layout.stem
         out = _out_dir(args.out or Path("runs") / f"fw-course-{name}")

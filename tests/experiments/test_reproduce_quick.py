@@ -13,7 +13,6 @@ tests/experiments/test_convergence.py)."""
 import json
 
 from locoadapt.cli import main
-from locoadapt.learn.weights import shipped_weights_dir
 from locoadapt.experiments import stats as st
 from locoadapt.experiments.reproduce import (
     README_BEGIN,
@@ -23,6 +22,7 @@ from locoadapt.experiments.reproduce import (
     rejudge,
     render_table,
 )
+from locoadapt.learn.weights import shipped_weights_dir
 
 PIPELINE_TIMESTEP = "1/480"
 """The physics timestep of this pipeline test (see the module docstring)."""

@@ -238,6 +238,9 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
             run_learning(cfg, folder, threads=threads, resume=resume, progress=False,
                          plots=False)
         wall = time.perf_counter() - t0
+        timing = folder / "timing.json"       # the learn run's own (also when done before)
+        if timing.exists():
+            wall = float(json.loads(timing.read_text())["wall_s_this_session"])
         meta = json.loads((folder / "weights.json").read_text())
         progress = list(csv.DictReader(io.StringIO((folder / "progress.csv").read_text())))
         curves = np.zeros((runs, iterations))
@@ -257,12 +260,13 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
                      "final_reward_std": float(final.std()),
                      "iterations_to_90_mean": float(np.mean(its)),
                      "iterations_to_90_std": float(np.std(its)),
-                     "wall_s_this_session": wall,
+                     "learning_wall_s": wall,
                      "paired_p_vs_pibb_fixed": paired_p(final, ref[0])
                      if ref is not None and (optimizer, adaptation) != LEARNING_VARIANTS[0]
                      else float("nan"), **ev})
     _write_csv(out / "learning.csv", rows)
     save_json_atomic(out / "learning.json", {"task": task, "seed": seed, "rows": json_rows(rows)})
+    write_text_atomic(out / "learning.md", learning_table(task, rows))
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(per_variant), figsize=(4 * len(per_variant), 3.2),
@@ -281,6 +285,38 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return rows
+
+
+def _pm(row: Mapping[str, Any], key: str, digits: int = 3) -> str:
+    m, sd = row.get(f"{key}_mean"), row.get(f"{key}_std")
+    if m is None or not np.isfinite(m):
+        return "-"
+    return f"{m:.{digits}g} +- {sd:.2g}"
+
+
+def learning_table(task: str, rows: Sequence[Mapping[str, Any]]) -> str:
+    """learning.md: one row per variant (mean +- std over the runs; the evaluation's over
+    its rollouts), the paired p against PI^BB/fixed."""
+    ev = sorted({k[len("eval_"):-len("_mean")] for r in rows for k in r
+                 if k.startswith("eval_") and k.endswith("_mean")},
+                key=lambda k: (k != "reward", k != "speed_mps", k))
+    head = ["variant", "final reward", "iterations to 90 %", "p vs pibb/fixed (Wilcoxon)",
+            *[f"evaluation: {k}" for k in ev], "learning wall (s)"]
+    lines = [f"# Learning {task}: {rows[0]['runs']} runs x {rows[0]['iterations']} iterations x "
+             f"{rows[0]['rollouts']} rollouts per variant", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        p = r["paired_p_vs_pibb_fixed"]
+        cells = [variant_name(r["optimizer"], r["frequency_adaptation"]),
+                 _pm(r, "final_reward"), _pm(r, "iterations_to_90"),
+                 "-" if p is None or not np.isfinite(p) else f"{p:.3g}",
+                 *[_pm(r, f"eval_{k}") for k in ev], f"{r['learning_wall_s']:.0f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", f"With {rows[0]['runs']} paired runs the smallest two-sided p of the signed-rank "
+              f"test is {2 / 2 ** rows[0]['runs']:.3g}. Evaluation: {EVALUATION_ROLLOUTS} seeded "
+              f"rollouts at 0.30 Hz with the task's modules; wall: the learn run's own "
+              f"(timing.json), on whatever else the machine was doing then."]
+    return "\n".join(lines) + "\n"
 
 
 def combinable(walk: Path, modules: Sequence[Path]) -> dict[str, list[Path]]:
