@@ -357,6 +357,8 @@ def _cases() -> list[Case]:
           "not with --learn"),
         C(8, "reproduce-weights-nan", f"reproduce --quick --weights {i}/weights-nan.json",
           "NaN"),
+        C(0, "study-boost-gains-negative", "study rise --boost-gains 10,-1", "--boost-gains"),
+        C(0, "study-boost-gains-text", "study rise --boost-gains ten", "--boost-gains"),
         C(0, "study-unknown-variant", "study learning --variants pibb-dil,sgd-fixed",
           "--variants"),
         C(1, "study-base-study-lacks-a-variant", f"study learning --task steer --base "

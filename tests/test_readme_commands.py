@@ -226,7 +226,9 @@ PLAN: dict[str, Run | Elsewhere | NotRun] = {
         writes=("runs/fw-weights/pibb-dil/combined.json",
                 "runs/fw-weights/pibb-fixed/combined.json")),
     "locoadapt reproduce --weights runs/fw-weights/pibb-dil --out runs/fw-reproduce-dil": Run(
-        add=("--trials", "2", *ON_TINY), why="2 trials, not 10, of the tiny course",
+        add=("--trials", "2", *ON_TINY, "--physics-timestep", "1/480"),
+        why="2 trials, not 10, of the tiny course, at 1/480 s (the weights given are the "
+        "subject, not the physics: half the cost)",
         writes=("runs/fw-reproduce-dil/report.md",)),
     "locoadapt study course --fixed-from runs/reproduce --out runs/fw-course-paper": Run(
         add=("--trials", "2", "--seed", "1", "--variation", "none", *ON_TINY),

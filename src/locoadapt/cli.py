@@ -18,6 +18,7 @@ if _EARLY_HOLD:     # python -m locoadapt.cli: hold Ctrl-C, SIGTERM, SIGHUP from
 
 import argparse  # noqa: E402
 import contextlib  # noqa: E402
+import math  # noqa: E402
 import os  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -135,6 +136,18 @@ def _input_spec(text: str) -> str:
         raise argparse.ArgumentTypeError("expected a weights file or folder, got an empty "
                                          "path")
     return text
+
+
+def _gains(text: str) -> tuple[float, ...]:
+    """Comma-separated finite gains >= 0 (the boost beta rule's k)."""
+    try:
+        gains = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}"
+                                         ) from None
+    if not gains or not all(math.isfinite(k) and k >= 0 for k in gains):
+        raise argparse.ArgumentTypeError(f"expected finite numbers >= 0, got {text!r}")
+    return gains
 
 
 def _fraction(text: str) -> float:
@@ -448,6 +461,8 @@ def build_parser() -> argparse.ArgumentParser:
     sr.add_argument("--seconds", type=_positive_float, default=120.0)
     sr.add_argument("--trials", type=_positive_int, default=1)
     sr.add_argument("--threads", type=_non_negative_int, default=0)
+    sr.add_argument("--boost-gains", type=_gains, default=(), metavar="K1,K2,...",
+                    help="also the boost beta rule with these gains k (default only its 10)")
     sl = st_sub.add_parser("learning", help="PI^BB / CMA-ES / PI^BB with the DIL")
     sl.add_argument("--task", choices=task_names, default="walk")
     sl.add_argument("--out", type=Path, default=None, help="default runs/fw-learn-TASK")
@@ -1543,7 +1558,8 @@ def _study(args: argparse.Namespace) -> int:
                             f"got {args.seconds:g}")
         out = _out_dir(args.out)
         with _locked(out):
-            rows = fw.rise_study(out, args.seconds, args.trials, args.threads)
+            rows = fw.rise_study(out, args.seconds, args.trials, args.threads,
+                                 boost_gains=args.boost_gains)
     elif args.study == "course":
         from locoadapt.experiments import adaptive_course as ac
         from locoadapt.sim.randomize import VARIATIONS

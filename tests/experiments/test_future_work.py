@@ -129,3 +129,14 @@ def test_rise_study_command_writes_its_table_and_figure(tmp_path, capsys, monkey
     assert saved[0]["rise_time_s"] is None               # fixed beta: no rise within 12 s
     assert (out / "rise.png").stat().st_size > 10_000
     assert len((out / "rise.csv").read_text().splitlines()) == 1 + len(rows)
+
+
+def test_a_boost_gain_names_its_controller_and_reaches_the_dil():
+    from locoadapt.experiments.course import ControllerSpec
+    from locoadapt.robots.morf import MORF
+
+    spec = ControllerSpec(adaptive=True, beta_rule="boost", beta_rule_gain=20.0)
+    assert spec.label == "DIL boost k20"
+    assert spec.config(MORF).dil.beta_rule_gain == 20.0
+    assert ControllerSpec(adaptive=True, beta_rule="boost").config(MORF).dil.beta_rule_gain \
+        == MORF.dil.beta_rule_gain

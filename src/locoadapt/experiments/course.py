@@ -54,6 +54,8 @@ class ControllerSpec:
     trial_frequencies_hz: tuple[float, ...] = ()
     beta_rule: str = "fixed"
     """The DIL's beta rule (:data:`locoadapt.control.dil.BETA_RULES`)."""
+    beta_rule_gain: float | None = None
+    """The rule's gain k (None: the robot's DIL calibration's, 10)."""
 
     def __post_init__(self) -> None:
         if self.trial_frequencies_hz and self.adaptive:
@@ -71,7 +73,10 @@ class ControllerSpec:
             return MATCHED_LABEL
         if not self.adaptive:
             return f"{self.frequency_hz:.2f} Hz"
-        return "DIL" if self.beta_rule == "fixed" else f"DIL {self.beta_rule}"
+        if self.beta_rule == "fixed":
+            return "DIL"
+        gain = "" if self.beta_rule_gain is None else f" k{self.beta_rule_gain:g}"
+        return f"DIL {self.beta_rule}{gain}"
 
     @property
     def slug(self) -> str:
@@ -83,6 +88,8 @@ class ControllerSpec:
         controller runs the DIL as an observer, so its filtered error is recorded too."""
         dil = robot.dil if self.beta_rule == "fixed" else replace(robot.dil,
                                                                    beta_rule=self.beta_rule)
+        if self.beta_rule_gain is not None:
+            dil = replace(dil, beta_rule_gain=self.beta_rule_gain)
         return ControllerConfig(frequency_hz=self.frequency_hz, adapt_frequency=self.adaptive,
                                 observe_error=True, dil=dil,
                                 control_rate_hz=robot.control_rate_hz)

@@ -85,14 +85,21 @@ def rise_metrics(time_s: np.ndarray, frequency_hz: np.ndarray) -> dict[str, floa
 
 
 def rise_study(out: Path, seconds: float = 120.0, trials: int = 1, threads: int = 0,
-               weights: WeightSet | None = None) -> list[dict[str, Any]]:
-    """Run the rise study into ``out`` (see the module docstring); returns its rows."""
+               weights: WeightSet | None = None, boost_gains: Sequence[float] = ()
+               ) -> list[dict[str, Any]]:
+    """Run the rise study into ``out`` (see the module docstring); returns its rows.
+    ``boost_gains``: the boost rule also with these gains k (a row each, "DIL boost kK")."""
     if not seconds > SETTLED_WINDOW_S + 1.0:
         raise UserError(f"--seconds: expected more than {SETTLED_WINDOW_S + 1:g} s, got {seconds}")
     weights = weights or load_shipped()
     layout = straight_layout(seconds)
+    controllers = dict(RISE_CONTROLLERS)
+    for k in boost_gains:
+        spec = ControllerSpec(adaptive=True, frequency_hz=0.30, beta_rule="boost",
+                              beta_rule_gain=float(k))
+        controllers[spec.label] = spec
     rows, curves = [], {}
-    for label, spec in RISE_CONTROLLERS.items():
+    for label, spec in controllers.items():
         run = run_course(CourseConfig(controller=spec, trials=trials, threads=threads),
                          weights, layout, progress=False)
         t = run["time_s"]
