@@ -1547,70 +1547,94 @@ def _servo_delay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _study(args: argparse.Namespace) -> int:
+def _print_rows(rows, out: Path) -> int:
     import json
 
-    from locoadapt.experiments import future_work as fw
+    from locoadapt.experiments.future_work import json_rows
 
-    if args.study == "rise":
-        if not args.seconds > fw.SETTLED_WINDOW_S + 1.0:
-            raise UserError(f"--seconds: expected more than {fw.SETTLED_WINDOW_S + 1:g} s, "
-                            f"got {args.seconds:g}")
-        out = _out_dir(args.out)
-        with _locked(out):
-            rows = fw.rise_study(out, args.seconds, args.trials, args.threads,
-                                 boost_gains=args.boost_gains)
-    elif args.study == "course":
-        from locoadapt.experiments import adaptive_course as ac
-        from locoadapt.sim.randomize import VARIATIONS
-        from locoadapt.tasks import get_task
-        from locoadapt.tasks.course import NAMED_COURSES, CourseLayout
-
-        name = args.course if args.layout is None else args.layout.stem
-        out = _out_dir(args.out or Path("runs") / f"fw-course-{name}")
-        budget.check_threads(args.threads)
-        weights = _weights(args.weights, modules=get_task("course").uses_modules)
-        with _reading("--layout"):
-            layout = (NAMED_COURSES[args.course]() if args.layout is None
-                      else CourseLayout.load(args.layout))
-        variation = VARIATIONS[args.variation]
-        if args.fixed_from is not None:
-            ac.fixed_from_reproduce(args.fixed_from, args.trials, args.seed, layout, variation,
-                                    weights)
-        runs = len(ac.ADAPTIVE_CONTROLLERS) + (0 if args.fixed_from else 2)
-        _check_sim_budget(f"--trials {args.trials}", args.trials, layout.max_time_s,
-                          budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs,
-                          kept=1, hint="one controller at a time")
-        with _locked(out):
-            result = ac.course_study(out, weights, layout, args.trials, args.seed,
-                                     variation, args.threads,
-                                     args.fixed_from, course_name=name)
-        print((out / "course.md").read_text())
-        print(f"outputs in {out} ({len(result['controllers'])} adaptive controllers)")
-        return 0
-    elif args.study == "combine":
-        out = _out_dir(args.out)
-        fw.combinable(args.walk, args.modules)
-        with _locked(out):
-            made = fw.combine_study(args.walk, args.modules, out)
-        for name, path in made.items():
-            print(f"{name}: {path}")
-        print(f"outputs in {out}")
-        return 0
-    else:
-        out = _out_dir(args.out or Path("runs") / f"fw-learn-{args.task}")
-        variants = fw.parse_variants(args.variants)
-        bases = fw.variant_bases(args.base, variants)
-        for base in {b for b in bases.values() if b is not None}:
-            _weights(base)
-        with _locked(out):
-            rows = fw.learning_study(out, args.task, args.runs, args.iterations,
-                                     args.rollouts, args.seed, args.base, args.threads,
-                                     variants=variants, evaluate=not args.no_eval)
-    for row in fw.json_rows(rows):
+    for row in json_rows(rows):
         print(json.dumps(row))
     print(f"outputs in {out}")
     return 0
+
+
+def _study_rise(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import future_work as fw
+
+    if not args.seconds > fw.SETTLED_WINDOW_S + 1.0:
+        raise UserError(f"--seconds: expected more than {fw.SETTLED_WINDOW_S + 1:g} s, "
+                        f"got {args.seconds:g}")
+    out = _out_dir(args.out)
+    with _locked(out):
+        rows = fw.rise_study(out, args.seconds, args.trials, args.threads,
+                             boost_gains=args.boost_gains)
+    return _print_rows(rows, out)
+
+
+def _study_learning(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import future_work as fw
+
+    out = _out_dir(args.out or Path("runs") / f"fw-learn-{args.task}")
+    variants = fw.parse_variants(args.variants)
+    bases = fw.variant_bases(args.base, variants)
+    for base in {b for b in bases.values() if b is not None}:
+        _weights(base)
+    with _locked(out):
+        rows = fw.learning_study(out, args.task, args.runs, args.iterations, args.rollouts,
+                                 args.seed, args.base, args.threads, variants=variants,
+                                 evaluate=not args.no_eval)
+    return _print_rows(rows, out)
+
+
+def _study_course(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import adaptive_course as ac
+    from locoadapt.sim.randomize import VARIATIONS
+    from locoadapt.tasks import get_task
+    from locoadapt.tasks.course import NAMED_COURSES, CourseLayout
+
+    name = args.course if args.layout is None else args.layout.stem
+    out = _out_dir(args.out or Path("runs") / f"fw-course-{name}")
+    budget.check_threads(args.threads)
+    weights = _weights(args.weights, modules=get_task("course").uses_modules)
+    with _reading("--layout"):
+        layout = (NAMED_COURSES[args.course]() if args.layout is None
+                  else CourseLayout.load(args.layout))
+    variation = VARIATIONS[args.variation]
+    if args.fixed_from is not None:
+        ac.fixed_from_reproduce(args.fixed_from, args.trials, args.seed, layout, variation,
+                                weights)
+    runs = len(ac.ADAPTIVE_CONTROLLERS) + (0 if args.fixed_from else 2)
+    _check_sim_budget(f"--trials {args.trials}", args.trials, layout.max_time_s,
+                      budget.RECORD_COURSE_BYTES_PER_TICK, args.threads, batches=runs,
+                      kept=1, hint="one controller at a time")
+    with _locked(out):
+        result = ac.course_study(out, weights, layout, args.trials, args.seed, variation,
+                                 args.threads, args.fixed_from, course_name=name)
+    print((out / "course.md").read_text())
+    print(f"outputs in {out} ({len(result['controllers'])} adaptive controllers)")
+    return 0
+
+
+def _study_combine(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import future_work as fw
+
+    out = _out_dir(args.out)
+    fw.combinable(args.walk, args.modules)
+    with _locked(out):
+        made = fw.combine_study(args.walk, args.modules, out)
+    for name, path in made.items():
+        print(f"{name}: {path}")
+    print(f"outputs in {out}")
+    return 0
+
+
+_STUDIES = {"rise": _study_rise, "learning": _study_learning, "course": _study_course,
+            "combine": _study_combine}
+"""``locoadapt study NAME``: the future-work studies (issue 18)."""
+
+
+def _study(args: argparse.Namespace) -> int:
+    return _STUDIES[args.study](args)
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -745,7 +745,7 @@ def rejudge(cfg: ReproduceConfig) -> Path:
     weights, _ = given_weights(cfg)
     if saved.get("key") != _variant_key(cfg, layout, Variant("base"), weights):
         raise UserError(f"{out / 'data.json'}: made with other settings (seed, trials, "
-                        f"variation, course) than these")
+                        f"variation, course, timestep or weights) than these")
     sens = []
     for v in cfg.variants:
         path = out / "sensitivity" / f"{v.slug}.json"
