@@ -43,6 +43,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from locoadapt.cli import main
@@ -491,7 +492,26 @@ def _check_reproduce(tmp_path: Path) -> None:
 
 
 
-CHECKS = {"sweeps": _check_sweep, "reproduce": _check_reproduce}
+def _check_learning(tmp_path: Path) -> None:
+    """The Future work section's pipelines: steer and climb learned from each variant's own
+    walk, and each variant's combined weights made of exactly those runs."""
+    from locoadapt.learn.weights import load_weights
+
+    runs = tmp_path / "runs"
+    for name in ("pibb-fixed", "pibb-dil"):
+        for task in ("steer", "climb"):
+            cfg = json.loads((runs / f"fw-{task}" / f"learn-{name}" / "config.json").read_text())
+            assert cfg["base"] == str(Path("runs/fw-walk") / f"learn-{name}"), (task, cfg)
+        combined = load_weights(runs / "fw-weights" / name / "combined.json")
+        np.testing.assert_array_equal(combined.base,
+                                      load_weights(runs / "fw-walk" / f"learn-{name}").base)
+        for task in ("steer", "climb"):
+            learned = load_weights(runs / f"fw-{task}" / f"learn-{name}")
+            np.testing.assert_array_equal(combined.module(task), learned.module(task))
+    assert not (runs / "fw-weights" / "cmaes-fixed").exists()     # no climb study of it
+
+
+CHECKS = {"sweeps": _check_sweep, "reproduce": _check_reproduce, "learning": _check_learning}
 """What the texts say of a part's outputs, checked after it ran."""
 
 

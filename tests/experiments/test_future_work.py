@@ -1,8 +1,8 @@
 """The future-work studies at a tiny size (the commands work and write their tables and
 figures; the real sizes are in the README): rise (DIL, DIL boost, AFO on a 12 s straight)
 and learning (PI^BB, CMA-ES, PI^BB with the DIL: 2 runs x 2 iterations x 2 rollouts, each
-variant's weights evaluated; then steer from each variant's own walk, 1 x 1 x 2, and the
-combined weights per variant)."""
+variant's weights evaluated on 2 rollouts); the per-variant pipeline (steer and climb from
+each variant's own walk, combined) in tests/test_readme_commands.py."""
 
 import json
 
@@ -12,11 +12,9 @@ import pytest
 from locoadapt.cli import main
 from locoadapt.errors import UserError
 from locoadapt.experiments.future_work import (
-    EVALUATION_ROLLOUTS,
     LEARNING_VARIANTS,
     RISE_CONTROLLERS,
     combinable,
-    combine_study,
     iterations_to_fraction,
     learning_study,
     paired_p,
@@ -25,7 +23,6 @@ from locoadapt.experiments.future_work import (
     rise_study,
     variant_bases,
 )
-from locoadapt.learn.weights import load_weights
 
 
 def test_rise_metrics_on_a_known_curve():
@@ -48,33 +45,24 @@ def test_learning_statistics():
 
 
 def test_learning_study_writes_its_table_and_figure(tmp_path):
-    rows = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
+    rows = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1,
+                          eval_rollouts=2)
     assert [(r["optimizer"], r["frequency_adaptation"]) for r in rows] == [
         ("pibb", "fixed"), ("cmaes", "fixed"), ("pibb", "dil")]
     assert all(np.isfinite(r["final_reward_mean"]) for r in rows)
     assert (tmp_path / "learn" / "learning.png").stat().st_size > 10_000
     cfg = json.loads((tmp_path / "learn" / "learn-cmaes-fixed" / "config.json").read_text())
     assert cfg["optimizer"] == "cmaes"
-    again = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1)
+    again = learning_study(tmp_path / "learn", runs=2, iterations=2, rollouts=2, threads=1,
+                           eval_rollouts=2)
     assert [r["final_reward_mean"] for r in again] == [r["final_reward_mean"] for r in rows]
-    # each variant's final weights evaluated like `locoadapt evaluate walk` (10 rollouts)
+    # each variant's final weights evaluated like `locoadapt evaluate walk` (kept, reused)
     ev = json.loads((tmp_path / "learn" / "learn-pibb-dil" / "evaluation.json").read_text())
-    assert ev["n"] == EVALUATION_ROLLOUTS and ev["task"] == "walk"
-    assert all(np.isfinite(r["eval_speed_mps_mean"]) for r in rows)
-    # the whole pipeline per variant: steer from each variant's own walk, then combined
-    steer = learning_study(tmp_path / "steer", task="steer", runs=1, iterations=1, rollouts=2,
-                           base=str(tmp_path / "learn"), threads=1, evaluate=False,
-                           variants=parse_variants("pibb-fixed,pibb-dil"))
-    assert [r["base"] for r in steer] == [str(tmp_path / "learn" / f"learn-{v}")
-                                          for v in ("pibb-fixed", "pibb-dil")]
-    made = combine_study(tmp_path / "learn", [tmp_path / "steer"], tmp_path / "weights")
-    assert set(made) == {"pibb-fixed", "pibb-dil"}          # cmaes-fixed has no steer
-    for name, path in made.items():
-        combined = load_weights(path)
-        walk = load_weights(tmp_path / "learn" / f"learn-{name}")
-        learned = load_weights(tmp_path / "steer" / f"learn-{name}")
-        np.testing.assert_array_equal(combined.base, walk.base)
-        np.testing.assert_array_equal(combined.module("steer"), learned.module("steer"))
+    assert ev["n"] == 2 and ev["task"] == "walk"
+    assert all(np.isfinite(r["eval_speed_mps_mean"]) and r["eval_n"] == 2 for r in rows)
+    assert "| pibb-dil |" in (tmp_path / "learn" / "learning.md").read_text()
+    # the per-variant pipeline (steer from each variant's walk, combine) runs as the
+    # README's commands: tests/test_readme_commands.py, part "learning" (_check_learning)
 
 
 def test_variant_names_and_study_bases(tmp_path):

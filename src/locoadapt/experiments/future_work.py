@@ -198,8 +198,9 @@ EVALUATION_ROLLOUTS = 10
 rollouts at the learning frequency 0.30 Hz, with and without the task's module)."""
 
 
-def evaluate_variant(folder: Path, task: str, threads: int = 0) -> dict[str, Any]:
-    """``locoadapt evaluate TASK --weights FOLDER`` (10 rollouts, seed 0), kept as
+def evaluate_variant(folder: Path, task: str, threads: int = 0,
+                     rollouts: int = EVALUATION_ROLLOUTS) -> dict[str, Any]:
+    """``locoadapt evaluate TASK --weights FOLDER --rollouts ROLLOUTS`` (seed 0), kept as
     ``FOLDER/evaluation.json`` (reused when present)."""
     from locoadapt.experiments.evaluate import EvaluateConfig, evaluate
     from locoadapt.learn.weights import load_weights
@@ -207,7 +208,7 @@ def evaluate_variant(folder: Path, task: str, threads: int = 0) -> dict[str, Any
     path = folder / "evaluation.json"
     if path.exists():
         return json.loads(path.read_text())
-    rep = evaluate(EvaluateConfig(task=task, rollouts=EVALUATION_ROLLOUTS, threads=threads),
+    rep = evaluate(EvaluateConfig(task=task, rollouts=rollouts, threads=threads),
                    load_weights(folder))
     save_json_atomic(path, rep)
     return rep
@@ -221,13 +222,15 @@ def evaluation_columns(rep: Mapping[str, Any]) -> dict[str, Any]:
         stat = rep["with"][key]
         out[f"eval_{key}_mean"], out[f"eval_{key}_std"] = stat["mean"], stat["std"]
     out["eval_fell"] = rep["with"]["fell"]
+    out["eval_n"] = rep["n"]
     return out
 
 
 def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int = 100,
                    rollouts: int = 8, seed: int = 0, base: str | None = None,
                    threads: int = 0, variants: Sequence[tuple[str, str]] | None = None,
-                   evaluate: bool = True) -> list[dict[str, Any]]:
+                   evaluate: bool = True, eval_rollouts: int = EVALUATION_ROLLOUTS
+                   ) -> list[dict[str, Any]]:
     """Run the learning study into ``out`` (see the module docstring); returns its rows.
     ``base``: see :func:`variant_bases`; ``variants`` (default all); ``evaluate``: each
     variant's final weights also through :func:`evaluate_variant`."""
@@ -253,7 +256,8 @@ def learning_study(out: Path, task: str = "walk", runs: int = 5, iterations: int
         curves = np.zeros((runs, iterations))
         for row in progress:
             curves[int(row["run"]), int(row["iteration"])] = float(row["reward_mean"])
-        ev = evaluation_columns(evaluate_variant(folder, task, threads)) if evaluate else {}
+        ev = (evaluation_columns(evaluate_variant(folder, task, threads, eval_rollouts))
+              if evaluate else {})
         per_variant[(optimizer, adaptation)] = (
             np.asarray(meta["final_reward_per_run"]), curves, wall, ev)
     ref = per_variant.get(LEARNING_VARIANTS[0])
@@ -319,10 +323,11 @@ def learning_table(task: str, rows: Sequence[Mapping[str, Any]]) -> str:
                  "-" if p is None or not np.isfinite(p) else f"{p:.3g}",
                  *[_pm(r, f"eval_{k}") for k in ev], f"{r['learning_wall_s']:.0f}"]
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", f"With {rows[0]['runs']} paired runs the smallest two-sided p of the signed-rank "
-              f"test is {2 / 2 ** rows[0]['runs']:.3g}. Evaluation: {EVALUATION_ROLLOUTS} seeded "
-              f"rollouts at 0.30 Hz with the task's modules; wall: the learn run's own "
-              f"(timing.json), on whatever else the machine was doing then."]
+    runs, n_eval = rows[0]["runs"], rows[0].get("eval_n", "-")
+    lines += ["", f"With {runs} paired runs the smallest two-sided p of the signed-rank test "
+              f"is {2 / 2 ** runs:.3g}. Evaluation: {n_eval} seeded rollouts at 0.30 Hz with "
+              f"the task's modules; wall: the learn run's own (timing.json), on whatever "
+              f"else the machine was doing then."]
     return "\n".join(lines) + "\n"
 
 
