@@ -84,7 +84,8 @@ def test_study_on_a_tiny_course(tiny):
     # every alternative x phase x metric, against the DIL, Holm over the family
     assert len(result["vs_dil"]) == 2 * len(ac.VS_PHASES) * len(ac.VS_METRICS)
     assert {r["versus_dil"] for r in result["vs_dil"]} <= {
-        "lower", "higher", "equivalent", "indistinguishable", "not testable"}
+        "lower", "higher", "slightly lower", "slightly higher", "equivalent",
+        "indistinguishable", "not testable"}
     # the boost rule rises within the 1 m straight; the DIL does not (about 100 s)
     assert result["dynamics"]["DIL boost"]["rise_time_s"]["n"] == 2
     assert result["dynamics"]["DIL"]["rise_time_s"]["n"] == 0
@@ -103,3 +104,20 @@ def test_fixed_trials_only_from_a_reproduce_run_of_the_same_settings(tiny, tmp_p
         ac.fixed_from_reproduce(tmp_path, 2, 0, layout, ac.DEFAULT_VARIATION, weights)
     with pytest.raises(UserError, match="data.json"):
         ac.fixed_from_reproduce(tmp_path / "none", 2, 0, layout, ac.DEFAULT_VARIATION, weights)
+
+
+def test_against_the_dil_a_consistent_difference_of_10_pairs_is_found():
+    """Holm within one controller and phase (6 metrics): 10 pairs all in one direction
+    (exact p 0.00195, x 6 = 0.0117) is a difference; the whole 48-test family could not
+    find one (0.00195 x 48 > 0.05)."""
+    def summary(shift):
+        vals = {m: {"values": [1.0 + shift + 0.01 * i for i in range(10)]}
+                for m in ("speed_mps", *ac.VS_METRICS)}
+        return {p: vals for p in ac.VS_PHASES}
+
+    rows = ac.vs_dil({"DIL": summary(0.0), "DIL boost": summary(0.5), "AFO": summary(0.0)})
+    boost = [r for r in rows if r["controller"] == "DIL boost"]
+    assert len(rows) == 2 * len(ac.VS_PHASES) * len(ac.VS_METRICS)
+    assert {r["versus_dil"] for r in boost} == {"higher"}
+    assert all(r["p_holm"] == pytest.approx(6 * 2 / 2 ** 10) for r in boost)
+    assert {r["versus_dil"] for r in rows if r["controller"] == "AFO"} == {"equivalent"}

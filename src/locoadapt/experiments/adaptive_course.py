@@ -16,8 +16,9 @@ paper (or takes their trials from a finished ``reproduce`` run with the same set
   :data:`DROP_FRACTION` below its mean over the 1.5 m before the zone, the drop (zone
   mean minus that mean) and the recovery (mean over the 1.5 m after the zone minus the
   zone mean);
-- each alternative against the DIL (family "vs DIL", Holm): tracking error, slip distance,
-  CoT, heading error, roll and tilt on every phase, with TOST at the report's 10 % margin
+- each alternative against the DIL: tracking error, slip distance, CoT, heading error,
+  roll and tilt on every phase (Holm within each controller and phase), with TOST at the
+  report's 10 % margin
   (the beta rule's goal "no worse than fixed beta at the settled point" reads off the
   settled straight's rows).
 
@@ -87,7 +88,6 @@ noise; its whole drop in the zone is about 3.5 %)."""
 VS_METRICS = ("tracking_error_delayed", "slip_distance_m", "cost_of_transport",
               "heading_error", "roll", "tilt")
 VS_PHASES = (SETTLED_STRAIGHT, STEERING, STEPS, COURSE)
-FAMILY_VS_DIL = "vs DIL"
 
 
 def _section_span(layout: CourseLayout, phase: str) -> tuple[float, float]:
@@ -189,32 +189,46 @@ def _values(summary: Mapping[str, Any], phase: str, metric: str) -> list[float |
 
 def vs_dil(summaries: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Each alternative against the DIL on :data:`VS_METRICS` x :data:`VS_PHASES`, paired,
-    Holm over the whole family, with the TOST verdict at the 10 % margin."""
+    Holm within each (controller, phase) family of the six metrics (with 10 pairs the
+    exact test's smallest p, 0.00195, times 6 can still reach 0.05; over all 48 it could
+    not), with the TOST verdict at the 10 % margin."""
     ref = DIL.label
-    rows, tests = [], []
+    rows = []
     for label in summaries:
         if label == ref:
             continue
         for phase in VS_PHASES:
+            family = []
             for metric in VS_METRICS:
                 t = st.paired(_values(summaries[label], phase, metric),
                               _values(summaries[ref], phase, metric))
-                rows.append({"controller": label, "phase": phase, "metric": metric})
-                tests.append(t)
-    st.adjust(tests)
-    for row, t in zip(rows, tests, strict=True):
-        word = ("not testable" if not np.isfinite(t.p) else
-                ("lower" if t.diff < 0 else "higher") if t.significant else
-                "equivalent" if t.equivalent else "indistinguishable")
-        row.update({"n": t.n, "mean": t.mean_a, "mean_dil": t.mean_b,
-                    "diff": None if not np.isfinite(t.diff) else t.diff,
-                    "ci": [None if not np.isfinite(c) else c for c in t.ci],
-                    "p": None if not np.isfinite(t.p) else t.p,
-                    "p_holm": None if t.p_adjusted is None or not np.isfinite(t.p_adjusted)
-                    else t.p_adjusted,
-                    "margin": t.margin, "p_tost": None if not np.isfinite(t.p_tost)
-                    else t.p_tost, "versus_dil": word})
+                family.append(({"controller": label, "phase": phase, "metric": metric}, t))
+            st.adjust([t for _, t in family])
+            for row, t in family:
+                row.update(_vs_row(t))
+                rows.append(row)
     return rows
+
+
+def versus_word(t: st.Paired) -> str:
+    """The alternative against the DIL in words: "lower" / "higher" (Holm-significant),
+    "slightly lower" / "slightly higher" (significant and TOST-equivalent: a difference
+    within the margin), "equivalent" (TOST only), "indistinguishable", "not testable"."""
+    if not np.isfinite(t.p):
+        return "not testable"
+    if t.significant:
+        word = "lower" if t.diff < 0 else "higher"
+        return f"slightly {word}" if t.equivalent else word
+    return "equivalent" if t.equivalent else "indistinguishable"
+
+
+def _vs_row(t: st.Paired) -> dict[str, Any]:
+    def num(x):
+        return None if x is None or not np.isfinite(x) else float(x)
+
+    return {"n": t.n, "mean": t.mean_a, "mean_dil": t.mean_b, "diff": num(t.diff),
+            "ci": [num(c) for c in t.ci], "p": num(t.p), "p_holm": num(t.p_adjusted),
+            "margin": t.margin, "p_tost": num(t.p_tost), "versus_dil": versus_word(t)}
 
 
 def course_study(out: Path, weights: WeightSet, layout: CourseLayout, trials: int = 10,
@@ -319,8 +333,8 @@ def render(result: Mapping[str, Any]) -> str:
         for m in ("speed_mps", "mean_frequency_hz", *VS_METRICS):
             lines.append(f"| {phase} | {m} | " + " | ".join(
                 _g(result["phases"][lab][phase][m], 4) for lab in labels) + " |")
-    lines += ["", f"## Against the DIL (paired signed-rank, Holm over the family "
-                  f"\"{FAMILY_VS_DIL}\", TOST at 10 % of the DIL's mean)", "",
+    lines += ["", "## Against the DIL (paired signed-rank, Holm within each controller and "
+                  "phase: its six metrics; TOST at 10 % of the DIL's mean)", "",
               "| controller | phase | metric | mean | DIL | diff [95% CI] | p (Holm) | "
               "p TOST | vs DIL |", "|---|---|---|---|---|---|---|---|---|"]
     for r in result["vs_dil"]:
