@@ -89,6 +89,7 @@ def test_study_on_a_tiny_course(tiny):
     # the boost rule rises within the 1 m straight; the DIL does not (about 100 s)
     assert result["dynamics"]["DIL boost"]["rise_time_s"]["n"] == 2
     assert result["dynamics"]["DIL"]["rise_time_s"]["n"] == 0
+    assert set(result["fixed_summaries"]) == {"0.30 Hz", "1.60 Hz"}     # kept for a rejudge
     assert json.loads((out / "course.json").read_text()) == result
     md = (out / "course.md").read_text()
     assert "DIL boost" in md and "AFO" in md and "Holm" in md

@@ -270,7 +270,7 @@ def course_study(out: Path, weights: WeightSet, layout: CourseLayout, trials: in
                                    ("speed_mps", "mean_frequency_hz", *VS_METRICS,
                                     "completed", "time_to_finish_s")}
                                for p in VS_PHASES} for lab, s in summaries.items()},
-              "summaries": summaries}
+              "summaries": summaries, "fixed_summaries": fixed}
     result = _finite(result)
     out.mkdir(parents=True, exist_ok=True)
     save_json_atomic(out / "course.json", result)
