@@ -54,9 +54,11 @@ from locoadapt.experiments.course import (
 from locoadapt.experiments.reproduce import (
     PAPER_CLAIMS,
     SLOW_ZONE_LEAD_M,
+    ReproduceConfig,
+    Variant,
     frequency_windows,
     judge,
-    weights_digest,
+    variant_key,
 )
 from locoadapt.io import atomic_path, save_json_atomic, write_text_atomic
 from locoadapt.learn.weights import WeightSet
@@ -158,12 +160,9 @@ def fixed_from_reproduce(folder: Path, trials: int, seed: int, layout: CourseLay
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise UserError(f"--fixed-from {folder}: expected a reproduce run's data.json there "
                         f"({exc.__class__.__name__})") from None
-    want = json.loads(json.dumps(layout.to_json()))
-    same = ((key.get("trials"), key.get("seed"), key.get("layout"), key.get("variation"),
-             key.get("weights"), key.get("physics_timestep_s"))
-            == (trials, seed, want, json.loads(json.dumps(vars(variation))),
-                weights_digest(weights), None))
-    if not same or key.get("variant", {}).get("name") != "base":
+    want = variant_key(ReproduceConfig(trials=trials, seed=seed, variation=variation,
+                                       layout=layout), layout, Variant("base"), weights)
+    if key != want:
         raise UserError(f"--fixed-from {path}: made with other trials, seed, variation, "
                         f"course, weights or timestep than this study ({trials} trials, seed "
                         f"{seed})")

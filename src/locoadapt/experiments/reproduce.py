@@ -634,7 +634,7 @@ def reproduce(cfg: ReproduceConfig) -> Path:
               f"using the shipped weights: {shipped_weights_dir()} (--learn relearns them)")
     trials = cfg.n_trials
     layout = cfg.course()
-    key = _variant_key(cfg, layout, Variant("base"), weights)
+    key = variant_key(cfg, layout, Variant("base"), weights)
     data = None if cfg.learn else saved_base(out, key)
     if data is not None:
         print(f"the course trials of {out / 'data.json'} (the same settings and weights) "
@@ -743,7 +743,7 @@ def rejudge(cfg: ReproduceConfig) -> Path:
     saved = json.loads((out / "data.json").read_text())
     layout = cfg.course()
     weights, _ = given_weights(cfg)
-    if saved.get("key") != _variant_key(cfg, layout, Variant("base"), weights):
+    if saved.get("key") != variant_key(cfg, layout, Variant("base"), weights):
         raise UserError(f"{out / 'data.json'}: made with other settings (seed, trials, "
                         f"variation, course, timestep or weights) than these")
     sens = []
@@ -751,7 +751,7 @@ def rejudge(cfg: ReproduceConfig) -> Path:
         path = out / "sensitivity" / f"{v.slug}.json"
         if path.exists():
             s = json.loads(path.read_text())
-            if s.get("key") == _variant_key(cfg, layout, v, weights):
+            if s.get("key") == variant_key(cfg, layout, v, weights):
                 sens.append((v, judge(s["data"])))
     fig2 = ["fig2_learning.png"] if (out / "fig2_learning.png").exists() else []
     with deferred_interrupts():
@@ -779,12 +779,15 @@ def quick_course() -> CourseLayout:
                           max_time_s=QUICK_MAX_TIME_S)
 
 
-def _variant_key(cfg: ReproduceConfig, layout: CourseLayout, v: Variant, weights: WeightSet
-                 ) -> dict[str, Any]:
-    return {"variant": vars(v), "trials": cfg.n_trials, "seed": cfg.seed,
+def variant_key(cfg: ReproduceConfig, layout: CourseLayout, v: Variant, weights: WeightSet
+                ) -> dict[str, Any]:
+    """What a saved run's trials depend on (as JSON reads it back): the variant, trials,
+    seed, variation, learning, course, physics timestep and the weights' digest."""
+    return json.loads(json.dumps({"variant": vars(v), "trials": cfg.n_trials, "seed": cfg.seed,
             "variation": vars(cfg.variation), "learn": cfg.learn,
             "layout": json.loads(json.dumps(layout.to_json())),
-            "physics_timestep_s": cfg.physics_timestep_s, "weights": weights_digest(weights)}
+            "physics_timestep_s": cfg.physics_timestep_s,
+            "weights": weights_digest(weights)}))
 
 
 def sensitivity(cfg: ReproduceConfig, weights: WeightSet, layout: CourseLayout, out: Path
@@ -796,7 +799,7 @@ def sensitivity(cfg: ReproduceConfig, weights: WeightSet, layout: CourseLayout, 
     done = []
     for v in cfg.variants:
         path = out / "sensitivity" / f"{v.slug}.json"
-        key = _variant_key(cfg, layout, v, weights)
+        key = variant_key(cfg, layout, v, weights)
         data = None
         if path.exists():
             try:
