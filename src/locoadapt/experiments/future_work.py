@@ -1,7 +1,7 @@
 """The paper's future work as studies (issue 18): the rise of the frequency (fixed beta, the
 "boost" beta rule, the AFO baseline) and learning with other optimizers or with the DIL.
 
-Two studies, each one command (sizes are options; the defaults are the paper protocol):
+The studies, each one command (sizes are options; the defaults are the paper protocol):
 
 - ``rise``: one straight, batched trials of each controller in ``RISE_CONTROLLERS`` from
   0.30 Hz; per controller the settled frequency (mean of the last 10 s) and its std, the
@@ -15,8 +15,17 @@ Two studies, each one command (sizes are options; the defaults are the paper pro
   time, and a paired Wilcoxon signed-rank test of each variant against PI^BB/fixed over
   the runs (the same seeds pair them). With 5 runs the smallest two-sided p of that test
   is 2/2^5 = 0.0625: n = 5 can show a consistent direction, not a significance at 5 %.
-  Writes ``learning.csv``, ``learning.json``, ``learning.png`` (curves side by side)
-  and each run's own folder (``learn-OPTIMIZER-ADAPTATION``; a killed study resumes).
+  Each variant's kept weights are evaluated like ``locoadapt evaluate`` (10 seeded
+  rollouts at 0.30 Hz; ``evaluation.json`` in its folder). ``--base`` naming a walk study
+  makes each variant a whole pipeline (steer or climb from that variant's own walk).
+  Writes ``learning.csv``, ``learning.json``, ``learning.md``, ``learning.png`` (curves
+  side by side) and each run's own folder (``learn-OPTIMIZER-ADAPTATION``; a killed study
+  resumes).
+- ``combine``: per variant, the walk's base and each module study's module in one
+  weights file (``VARIANT/combined.json``) for ``reproduce --weights``.
+
+The course comparison of the adaptive controllers is
+:mod:`locoadapt.experiments.adaptive_course` (``study course``).
 
 Run::
 
@@ -201,13 +210,15 @@ rollouts at the learning frequency 0.30 Hz, with and without the task's module).
 def evaluate_variant(folder: Path, task: str, threads: int = 0,
                      rollouts: int = EVALUATION_ROLLOUTS) -> dict[str, Any]:
     """``locoadapt evaluate TASK --weights FOLDER --rollouts ROLLOUTS`` (seed 0), kept as
-    ``FOLDER/evaluation.json`` (reused when present)."""
+    ``FOLDER/evaluation.json`` (reused when present with as many rollouts)."""
     from locoadapt.experiments.evaluate import EvaluateConfig, evaluate
     from locoadapt.learn.weights import load_weights
 
     path = folder / "evaluation.json"
     if path.exists():
-        return json.loads(path.read_text())
+        saved = json.loads(path.read_text())
+        if saved.get("n") == rollouts:
+            return saved
     rep = evaluate(EvaluateConfig(task=task, rollouts=rollouts, threads=threads),
                    load_weights(folder))
     save_json_atomic(path, rep)
