@@ -211,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="trial-to-trial variation of friction, servos, mass, start pose")
     ev.add_argument("--out", type=_dir_path, default=None)
     ev.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
-                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/960)")
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
     co.add_argument("--controller", choices=["dil", "fixed", "afo"], default="dil",
@@ -242,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--video", type=_file_path, default=None)
     co.add_argument("--threads", type=_non_negative_int, default=0)
     co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
-                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/480)")
+                    help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/960)")
 
     rp = sub.add_parser("reproduce", help="the whole paper in one command (report.md)")
     rp.add_argument("--quick", action="store_true", help="small version for CI (< 3 min)")
@@ -254,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--threads", type=_non_negative_int, default=0)
     rp.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
                     help="MuJoCo timestep of the course trials, e.g. 1/1920 (default: the "
-                    "robot's, 1/480; not with --learn)")
+                    "robot's, 1/960; not with --learn)")
 
     rp.add_argument("--trials", type=_positive_int, default=None,
                     help="course trials per controller (default 10, --quick 2)")
@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "ones; not with --learn), e.g. one of `study combine`'s")
     rp.add_argument("--sensitivity", action="store_true",
                     help="also rerun the claim table with the model's uncertain constants "
-                         "changed (7 variants, ~30 min on 2 cores): the robustness column")
+                         "changed (7 variants, 60-100 min on 2 cores): the robustness column")
     rp.add_argument("--variants", default=None, metavar="NAMES",
                     help="with --sensitivity: only these variants, comma-separated names "
                     "or slugs (e.g. 'seed +1,friction x0.7'; default all 7)")
