@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "ones; not with --learn), e.g. one of `study combine`'s")
     rp.add_argument("--sensitivity", action="store_true",
                     help="also rerun the claim table with the model's uncertain constants "
-                         "changed (7 variants, 60-100 min on 2 cores): the robustness column")
+                         "changed (7 variants, 40-90 min on 2 cores): the robustness column")
     rp.add_argument("--variants", default=None, metavar="NAMES",
                     help="with --sensitivity: only these variants, comma-separated names "
                     "or slugs (e.g. 'seed +1,friction x0.7'; default all 7)")
