@@ -209,25 +209,13 @@ def vs_dil(summaries: Mapping[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def versus_word(t: st.Paired) -> str:
-    """The alternative against the DIL in words: "lower" / "higher" (Holm-significant),
-    "slightly lower" / "slightly higher" (significant and TOST-equivalent: a difference
-    within the margin), "equivalent" (TOST only), "indistinguishable", "not testable"."""
-    if not np.isfinite(t.p):
-        return "not testable"
-    if t.significant:
-        word = "lower" if t.diff < 0 else "higher"
-        return f"slightly {word}" if t.equivalent else word
-    return "equivalent" if t.equivalent else "indistinguishable"
-
-
 def _vs_row(t: st.Paired) -> dict[str, Any]:
     def num(x):
         return None if x is None or not np.isfinite(x) else float(x)
 
     return {"n": t.n, "mean": t.mean_a, "mean_dil": t.mean_b, "diff": num(t.diff),
             "ci": [num(c) for c in t.ci], "p": num(t.p), "p_holm": num(t.p_adjusted),
-            "margin": t.margin, "p_tost": num(t.p_tost), "versus_dil": versus_word(t)}
+            "margin": t.margin, "p_tost": num(t.p_tost), "versus_dil": st.difference_word(t)}
 
 
 def course_study(out: Path, weights: WeightSet, layout: CourseLayout, trials: int = 10,

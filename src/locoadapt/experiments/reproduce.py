@@ -542,18 +542,8 @@ def judge(data: Mapping[str, Any]) -> Judgement:
 
 
 def matched_class(r: Row) -> str:
-    """DIL vs matched in words: "lower" / "higher" (Holm-significant, by more than the
-    margin or not shown to be within it), "slightly lower" / "slightly higher" (significant
-    and TOST-equivalent: a difference smaller than the margin), "equivalent" (TOST only),
-    "indistinguishable" (neither), "not testable"."""
-    if not np.isfinite(r.t.p):
-        return "not testable"
-    if r.t.significant:
-        word = "lower" if r.t.diff < 0 else "higher"
-        return f"slightly {word}" if r.t.equivalent else word
-    if r.t.equivalent:
-        return "equivalent"
-    return "indistinguishable"
+    """DIL vs matched in words (:func:`locoadapt.experiments.stats.difference_word`)."""
+    return st.difference_word(r.t)
 
 
 def adaptation_sentence(j: Judgement, claim: ClaimResult) -> tuple[str, str]:

@@ -253,6 +253,21 @@ def ordering_verdict(t: Paired) -> str:
     return INCONCLUSIVE
 
 
+def difference_word(t: Paired) -> str:
+    """A comparison without a claim in words: "lower" / "higher" (Holm-significant, by more
+    than the margin or not shown to be within it), "slightly lower" / "slightly higher"
+    (significant and TOST-equivalent: a difference smaller than the margin), "equivalent"
+    (TOST only), "indistinguishable" (neither), "not testable"."""
+    if not np.isfinite(t.p):
+        return "not testable"
+    if t.significant:
+        word = "lower" if t.diff < 0 else "higher"
+        return f"slightly {word}" if t.equivalent else word
+    if t.equivalent:
+        return "equivalent"
+    return "indistinguishable"
+
+
 def same_verdict(t: Paired) -> str:
     """The paper finds no difference between a and b."""
     if t.equivalent:
