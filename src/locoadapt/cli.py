@@ -68,9 +68,11 @@ def _positive_float(text: str) -> float:
 def _physics_timestep(text: str) -> float:
     """A MuJoCo timestep: ``1/1920`` or ``0.000520833``, a whole number of substeps per
     control tick of the robot (MORF: 60 Hz)."""
-    from locoadapt.robots.morf import MORF
+    from locoadapt.robots import get_robot
 
-    expected = (f"expected a timestep in s that divides the {MORF.control_rate_hz:g} Hz "
+    rate = get_robot().control_rate_hz   # the simulation checks it against --robot's again
+
+    expected = (f"expected a timestep in s that divides the {rate:g} Hz "
                 f"control tick, as 1/N (1/240, 1/480, 1/960, 1/1920)")
     try:
         num, _, den = text.partition("/")
@@ -79,10 +81,10 @@ def _physics_timestep(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
     if not (v > 0 and v != float("inf")):
         raise argparse.ArgumentTypeError(f"{expected}, got {text}")
-    substeps = 1.0 / (MORF.control_rate_hz * v)
+    substeps = 1.0 / (rate * v)
     if round(substeps) < 1 or abs(substeps - round(substeps)) > 1e-6 or substeps > 10000:
         raise argparse.ArgumentTypeError(f"{expected} (at most 10000 substeps), got {text}")
-    return 1.0 / (MORF.control_rate_hz * round(substeps))
+    return 1.0 / (rate * round(substeps))
 
 
 def _timestep_list(text: str) -> tuple[float, ...]:
@@ -157,6 +159,23 @@ def _fraction(text: str) -> float:
     return v
 
 
+def _add_robot(parser: argparse.ArgumentParser) -> None:
+    """``--robot NAME``: a registered robot (``locoadapt robots``; default the paper's)."""
+    from locoadapt.robots import DEFAULT_ROBOT, robot_names
+
+    names = robot_names()
+    parser.add_argument("--robot", choices=names, default=DEFAULT_ROBOT, metavar="NAME",
+                        help=f"the robot: {', '.join(names)} (default {DEFAULT_ROBOT}; "
+                        "locoadapt robots lists them)")
+
+
+def _robot(args: argparse.Namespace):
+    """The spec of ``--robot``."""
+    from locoadapt.robots import get_robot
+
+    return get_robot(args.robot)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from locoadapt.sim.randomize import VARIATIONS
     from locoadapt.tasks import TASKS, learnable_tasks
@@ -174,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--video", type=_file_path, default=None,
                    help="also write an MP4 of the trial")
     d.add_argument("--seed", type=_non_negative_int, default=0)
+    _add_robot(d)
 
     task_names = sorted(learnable_tasks())
     lr = sub.add_parser("learn", help=f"learn a motor pattern with PI^BB ({', '.join(task_names)})")
@@ -199,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     lr.add_argument("--ray", metavar="ADDRESS", default=None,
                     help="Ray runtime: auto (this machine) or a cluster address, e.g. "
                     "HOST:6379; implies --backend ray")
+    _add_robot(lr)
 
     ev = sub.add_parser("evaluate", help="10 seeded rollouts of learned weights, +- modules")
     ev.add_argument("task", choices=task_names, metavar="TASK")
@@ -212,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=_dir_path, default=None)
     ev.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
                     help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/960)")
+    _add_robot(ev)
 
     co = sub.add_parser("course", help="the combined controller on the course (Fig. 3/4)")
     co.add_argument("--controller", choices=["dil", "fixed", "afo"], default="dil",
@@ -243,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--threads", type=_non_negative_int, default=0)
     co.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT",
                     help="MuJoCo timestep in s, e.g. 1/1920 (default: the robot's, 1/960)")
+    _add_robot(co)
 
     rp = sub.add_parser("reproduce", help="the whole paper in one command (report.md)")
     rp.add_argument("--quick", action="store_true", help="small version for CI (< 3 min)")
@@ -282,6 +305,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="trial(s) N of each controller (default: each one's first)")
     rl.add_argument("--out", type=_file_path, default=None, metavar="FILE.html",
                     help="default: replay.html beside the recording (LOG.html beside a log)")
+    from locoadapt.robots import DEFAULT_ROBOT, robot_names
+
+    rl.add_argument("--robot", choices=robot_names(), default=None, metavar="NAME",
+                    help="the robot of a run log (default: the one a recording names, "
+                    f"else {DEFAULT_ROBOT})")
 
     vw = sub.add_parser("view", help="interactive MuJoCo viewer of a task (needs a display)")
     vw.add_argument("task", choices=sorted(TASKS), metavar="TASK")
@@ -293,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="length of the video / snapshot rollout (default: the task's)")
     vw.add_argument("--snapshot", type=_file_path, default=None,
                     help="write one PNG of the robot after --seconds (default 3 s) instead")
+    _add_robot(vw)
 
     sv = sub.add_parser("servo", help="Dynamixel bus tools (extra: hardware)")
     svsub = sv.add_subparsers(dest="servo_command", metavar="SUBCOMMAND", parser_class=_Parser)
@@ -358,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--body-pose-file", type=Path, default=None,
                     help="log the body pose from this pose file (hardware backends; e.g. "
                     "written by `emulate --mode mujoco --pose-file`)")
+    _add_robot(rn)
 
     em = sub.add_parser("emulate", help="an emulated Dynamixel bus on a pseudo-terminal "
                         "(or a socket)")
@@ -445,12 +475,16 @@ def build_parser() -> argparse.ArgumentParser:
     cf.add_argument("--threads", type=_non_negative_int, default=0)
     cf.add_argument("--weights", type=str, default=None)
     cf.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
+    _add_robot(cf)
 
     sd = sub.add_parser("servo-delay", help="the system delay measured from the servos' "
                         "sine and step responses (delay.json/.md, servo_response.png)")
     sd.add_argument("out", type=Path, help="output folder")
     sd.add_argument("--physics-timestep", type=_physics_timestep, default=None, metavar="DT")
+    _add_robot(sd)
 
+    sub.add_parser("robots", help="list the registered robots (--robot NAME) with their "
+                   "legs, servos, mass and shipped weights")
     _add_sweep_parser(sub)
     sub.add_parser("bench", help="run the benchmarks (controller tick, simulation throughput)")
     st = sub.add_parser("study", help="the paper's future work (issue 18): frequency rise, "
@@ -500,6 +534,16 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("modules", type=_input_path, nargs="+",
                     help="the module learning studies' folders (steer, climb)")
     sc.add_argument("--out", type=Path, default=Path("runs/fw-weights"))
+    sb = st_sub.add_parser("robots", help="every robot walking straight with its shipped "
+                           "weights: speed, CoT, tracking error, the DIL's settled frequency")
+    sb.add_argument("--out", type=Path, default=Path("runs/robots"))
+    sb.add_argument("--robots", default=None, metavar="NAMES",
+                    help="comma-separated robot names (default: every robot that ships "
+                    "walk weights)")
+    sb.add_argument("--trials", type=_positive_int, default=5)
+    sb.add_argument("--seconds", type=_positive_float, default=120.0)
+    sb.add_argument("--seed", type=_non_negative_int, default=0)
+    sb.add_argument("--threads", type=_non_negative_int, default=0)
     return p
 
 
@@ -520,6 +564,11 @@ def _add_sweep_parser(sub) -> None:
     sw.add_argument("--weights", type=_input_spec, default=None,
                     help="weights file/dir (default shipped; learn: the frozen base)")
     sw.add_argument("--task", default=None, help="evaluate / learn: the task (default walk)")
+    from locoadapt.robots import DEFAULT_ROBOT, robot_names
+
+    sw.add_argument("--robot", choices=robot_names(), default=None, metavar="NAME",
+                    help=f"the robot: {', '.join(robot_names())} (default the sweep file's, "
+                    f"else {DEFAULT_ROBOT})")
     sw.add_argument("--out", type=_dir_path, default=Path("runs/sweep"))
     sw.add_argument("--resume", action="store_true", help="continue the sweep in --out")
     sw.add_argument("--backend", choices=["local", "ray"], default="local")
@@ -799,13 +848,17 @@ def _locked(out: Path | None, option: str = "--out"):
 def _course_run_name(args: argparse.Namespace) -> str:
     """The default ``--out`` of ``course``: ``course-`` and the controller's slug
     (``course-dil``, ``course-1p60hz``), then whatever else of this run differs from the
-    defaults (beta rule, physics timestep, seed, variation, layout file, motor performance,
-    step size),
+    defaults (robot, beta rule, physics timestep, seed, variation, layout file, motor
+    performance, step size),
     so that runs of other settings never replace each other's outputs:
-    ``course-dil-boost``, ``course-dil-dt1920``, ``course-dil-seed3-layout-short``."""
+    ``course-dil-boost``, ``course-dil-dt1920``, ``course-dil-seed3-layout-short``,
+    ``course-dil-quadruped``."""
     from locoadapt.experiments.course import COURSE_CONTROLLERS
+    from locoadapt.robots import DEFAULT_ROBOT
 
     parts = [COURSE_CONTROLLERS[args.controller](args.frequency).slug]
+    if args.robot != DEFAULT_ROBOT:
+        parts.append(args.robot)
     if args.beta_rule != "fixed":
         parts.append(args.beta_rule)
     if args.physics_timestep is not None:
@@ -824,21 +877,23 @@ def _course_run_name(args: argparse.Namespace) -> str:
     return "course-" + "-".join(parts)
 
 
-def _check_frequency(frequency_hz: float, with_dil: bool, what: str = "") -> None:
+def _check_frequency(frequency_hz: float, with_dil: bool, what: str = "",
+                     robot=None) -> None:
     """``--frequency``: the SO(2) CPG needs 0 < phi < pi rad/tick, i.e. below half the
     control rate; a controller that runs the DIL (adapting, or observing the error) also
-    needs phi in the DIL's [phi_min, phi_max]."""
+    needs phi in the DIL's [phi_min, phi_max] (``robot``'s; None: the default robot)."""
     from locoadapt.control.cpg import phi_to_hz
-    from locoadapt.robots.morf import MORF
+    from locoadapt.robots import resolve_robot
 
-    rate = MORF.control_rate_hz
+    robot = resolve_robot(robot)
+    rate = robot.control_rate_hz
     if with_dil:
-        lo, hi = float(phi_to_hz(MORF.dil.phi_min, rate)), float(phi_to_hz(MORF.dil.phi_max,
-                                                                              rate))
+        lo, hi = float(phi_to_hz(robot.dil.phi_min, rate)), float(phi_to_hz(robot.dil.phi_max,
+                                                                                rate))
         if not lo <= frequency_hz <= hi:
             raise UserError(
                 f"--frequency {frequency_hz:g}: expected {lo:.4g} to {hi:.4g} Hz (the DIL's "
-                f"phi bounds {MORF.dil.phi_min:g} to {MORF.dil.phi_max:.4g} rad/tick at "
+                f"phi bounds {robot.dil.phi_min:g} to {robot.dil.phi_max:.4g} rad/tick at "
                 f"{rate:g} Hz control{what})")
     elif not frequency_hz < rate / 2:
         raise UserError(f"--frequency {frequency_hz:g}: expected a frequency above 0 and below "
@@ -849,19 +904,22 @@ def _check_frequency(frequency_hz: float, with_dil: bool, what: str = "") -> Non
 def _check_sim_budget(options: str, n_sims: int, seconds: float, record_bytes: float,
                       threads: int = 0, batches: float = 1, kept: float = 1,
                       extra_bytes: float = 0.0, extra_s: float = 0.0, hint: str = "") -> None:
-    from locoadapt.robots.morf import MORF
+    from locoadapt.robots import get_robot
 
     budget.check_threads(threads)
-    est = budget.simulation(n_sims, seconds * MORF.control_rate_hz, record_bytes, threads,
+    rate = get_robot().control_rate_hz     # an estimate (the default robot's control rate)
+    est = budget.simulation(n_sims, seconds * rate, record_bytes, threads,
                             batches, kept)
     budget.check(options, budget.Estimate(est.bytes + extra_bytes, est.seconds + extra_s), hint)
 
 
-def _weights(spec: str | None, option: str = "--weights", modules: tuple = ()):
-    """The weights of ``option`` (shipped if None); ``modules``: the sub-behaviour
-    modules the command runs, which the weights must have (a run that used the untrained
-    zero pattern of a missing module would report "with" and "without" it identical)."""
+def _weights(spec: str | None, option: str = "--weights", modules: tuple = (), robot=None):
+    """The weights of ``option`` for ``robot`` (None: the default robot; the robot's
+    shipped weights if ``spec`` is None); ``modules``: the sub-behaviour modules the command
+    runs, which the weights must have (a run that used the untrained zero pattern of a
+    missing module would report "with" and "without" it identical)."""
     from locoadapt.learn.weights import load_shipped, load_weights
+    from locoadapt.robots import DEFAULT_ROBOT
 
     if spec == "":
         raise UserError(f"{option}: expected a weights file or folder, got an empty path")
@@ -870,12 +928,14 @@ def _weights(spec: str | None, option: str = "--weights", modules: tuple = ()):
 
         check_name_lengths(spec, option)
     with _reading(option):
-        ws = load_shipped() if spec is None else load_weights(spec)
+        ws = load_shipped(robot) if spec is None else load_weights(spec, robot)
     missing = [m.name for m in modules if m.name not in ws.modules]
     if missing:
         have = ", ".join(sorted(ws.modules)) or "none"
-        raise UserError(f"{option} {spec}: the weights have no {' or '.join(missing)} module "
-                        f"(they have: {have}); learn it with locoadapt learn {missing[0]} "
+        what = f"{option} {spec}" if spec is not None else f"the shipped weights of {ws.robot.name}"
+        flag = "" if ws.robot.name == DEFAULT_ROBOT else f" --robot {ws.robot.name}"
+        raise UserError(f"{what}: the weights have no {' or '.join(missing)} module "
+                        f"(they have: {have}); learn it with locoadapt learn {missing[0]}{flag} "
                         f"or pass weights that have it")
     return ws
 
@@ -1011,15 +1071,18 @@ def _learn(args: argparse.Namespace) -> int:
     from locoadapt.experiments.evaluate import EvaluateConfig, evaluate
     from locoadapt.experiments.learn import LearnConfig, run_learning
     from locoadapt.learn.checkpoint import CHECKPOINT_NAME, has_checkpoint
+    from locoadapt.robots import DEFAULT_ROBOT
     from locoadapt.tasks import get_task
 
-    out = _out_dir(args.out or Path("runs") / f"learn-{args.task}")
-    task = get_task(args.task)
+    robot = _robot(args)
+    out = _out_dir(args.out or Path("runs") / (f"learn-{args.task}" if args.robot == DEFAULT_ROBOT
+                                               else f"learn-{args.task}-{args.robot}"))
+    task = get_task(args.task, robot)
     if args.base is not None and task.learns is None:
         raise UserError(f"--base: only for module tasks (steer, climb); {args.task} learns the "
                         "base pattern itself")
     if args.base is not None:
-        _weights(args.base, "--base")   # a bad base file: its one line now, not after a lock
+        _weights(args.base, "--base", robot=robot)   # a bad file: its one line now, not later
     if args.resume and not has_checkpoint(out):
         raise UserError(f"--resume: {out} holds no learning run to resume (no "
                         f"{CHECKPOINT_NAME}); leave out --resume to start one there")
@@ -1030,7 +1093,7 @@ def _learn(args: argparse.Namespace) -> int:
                       extra_bytes=args.runs * args.iterations * budget.LEARN_ROW_BYTES)
     cfg = LearnConfig(task=args.task, iterations=args.iterations, rollouts=args.rollouts,
                       runs=args.runs, seed=args.seed, base=args.base, optimizer=args.optimizer,
-                      frequency_adaptation=args.frequency_adaptation)
+                      frequency_adaptation=args.frequency_adaptation, robot=args.robot)
     with _locked(out):
         backend = None
         if args.backend == "ray" or args.ray is not None:
@@ -1053,7 +1116,7 @@ def _learn(args: argparse.Namespace) -> int:
                 raise Interrupted(f"during the evaluation; {out / 'weights.json'} is complete, "
                                   f"{out / 'evaluation'} was not written; redo it with: "
                                   f"locoadapt evaluate {args.task} --weights {out} --out "
-                                  f"{out / 'evaluation'}") from None
+                                  f"{out / 'evaluation'} --robot {args.robot}") from None
             _print_eval(console, rep)
             _warn_unstable_rollouts(rep)
     return 0
@@ -1067,11 +1130,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from locoadapt.tasks import get_task
 
     out = _out_dir(args.out)
-    task = get_task(args.task)
+    robot = _robot(args)
+    task = get_task(args.task, robot)
     runs = 1 + len(task.uses_modules)
     _check_sim_budget(f"--rollouts {args.rollouts}", args.rollouts, task.duration_s,
                       budget.RECORD_ALL_BYTES_PER_TICK, args.threads, batches=runs, kept=runs)
-    weights = _weights(args.weights, modules=task.uses_modules)
+    weights = _weights(args.weights, modules=task.uses_modules, robot=robot)
     cfg = EvaluateConfig(task=args.task, rollouts=args.rollouts, seed=args.seed,
                          threads=args.threads, variation=VARIATIONS[args.variation],
                          physics_timestep_s=args.physics_timestep)
@@ -1148,7 +1212,7 @@ def _course(args: argparse.Namespace) -> int:
         _out_dir(args.out)
         _out_file(args.video, "--video", ".mp4")
         _check_frequency(args.frequency, True, "; the course runs the DIL with either "
-                         "--controller, adapting or observing")
+                         "--controller, adapting or observing", robot=_robot(args))
     with _reading("--layout"):
         layout = CourseLayout.load(args.layout) if args.layout else default_course()
     for option, value, most, why, change in (
@@ -1175,7 +1239,8 @@ def _course(args: argparse.Namespace) -> int:
                       hint=f"the layout's max_time_s is {layout.max_time_s:g} s")
     from locoadapt.tasks import get_task
 
-    weights = _weights(args.weights, modules=get_task("course").uses_modules)
+    robot = _robot(args)
+    weights = _weights(args.weights, modules=get_task("course", robot).uses_modules, robot=robot)
     controller = COURSE_CONTROLLERS[args.controller](args.frequency)
     if args.beta_rule != "fixed":
         controller = dataclasses.replace(controller, beta_rule=args.beta_rule)
@@ -1229,16 +1294,20 @@ def _run_course_with_video(cfg, weights, layout, video: Path | None):
 
 def _demo(args: argparse.Namespace) -> int:
     from locoadapt.experiments.course import DIL, CourseConfig, print_demo, write_outputs
-    from locoadapt.learn.weights import load_shipped, shipped_weights_dir
+    from locoadapt.learn.weights import shipped_weights_dir
+    from locoadapt.tasks import get_task
     from locoadapt.tasks.course import default_course
 
     _out_dir(args.out)
     _out_file(args.video, "--video", ".mp4")
-    print(f"demo: DIL controller on the course, shipped weights from {shipped_weights_dir()}")
+    robot = _robot(args)
+    weights = _weights(None, modules=get_task("course", robot).uses_modules, robot=robot)
+    print(f"demo: DIL controller on the course, shipped weights from "
+          f"{shipped_weights_dir(robot)}")
     cfg = CourseConfig(controller=DIL, trials=1, seed=args.seed)
     with _locked(args.out):
         try:
-            run = _run_course_with_video(cfg, load_shipped(), default_course(), args.video)
+            run = _run_course_with_video(cfg, weights, default_course(), args.video)
         except KeyboardInterrupt:
             raise Interrupted(f"during the trial; nothing was written to {args.out}") from None
         write_outputs(args.out, {DIL.label: run}, run.layout)
@@ -1316,19 +1385,22 @@ def _view(args: argparse.Namespace) -> int:
     _out_file(args.snapshot, "--snapshot", ".png")
     _out_file(args.video, "--video", ".mp4")
     _check_frequency(args.frequency, False)
+    robot = _robot(args)
     seconds = args.seconds or (3.0 if args.snapshot is not None else
-                               get_task(args.task).duration_s)
+                               get_task(args.task, robot).duration_s)
     frames = 0.0 if args.video is None else seconds * 30
     _check_sim_budget(f"--seconds {seconds:g}", 1, seconds, budget.RECORD_VIEW_BYTES_PER_TICK, 1,
                       extra_s=frames * budget.SECONDS_PER_FRAME
                       + (seconds if args.video is None and args.snapshot is None else 0))
-    weights = None if args.weights is None else _weights(args.weights)
+    weights = None if args.weights is None else _weights(args.weights, robot=robot)
     if args.snapshot is not None:
-        cfg = ViewConfig(task=args.task, seconds=args.seconds or 3.0, frequency_hz=args.frequency)
+        cfg = ViewConfig(task=args.task, seconds=args.seconds or 3.0, frequency_hz=args.frequency,
+                         robot=args.robot)
         snapshot(cfg, args.snapshot, weights)
         print(f"snapshot written to {args.snapshot}")
         return 0
-    cfg = ViewConfig(task=args.task, seconds=args.seconds, frequency_hz=args.frequency)
+    cfg = ViewConfig(task=args.task, seconds=args.seconds, frequency_hz=args.frequency,
+                     robot=args.robot)
     if args.video is not None:
         record_video(cfg, args.video, weights, progress=True)
         print(f"video written to {args.video}")
@@ -1371,6 +1443,7 @@ def _servo(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from locoadapt.experiments.course import ControllerSpec
     from locoadapt.experiments.run_robot import RunConfig, run_robot
+    from locoadapt.robots import DEFAULT_ROBOT
 
     if args.backend != "dynamixel":
         for option, value in (("--port", args.port), ("--calibration", args.calibration),
@@ -1383,6 +1456,9 @@ def _run(args: argparse.Namespace) -> int:
             if value is not None:
                 raise UserError(f"{option}: only with --backend dynamixel (the {args.backend} "
                                 "backend has no bus)")
+    if args.backend != "sim" and args.robot != DEFAULT_ROBOT:
+        raise UserError(f"--robot {args.robot}: only with --backend sim (the {args.backend} "
+                        "backend drives MORF's servos)")
     if args.backend == "sim" and args.no_sit:
         raise UserError("--no-sit: only with a hardware backend (the sim backend has no "
                         "sit-down)")
@@ -1401,7 +1477,8 @@ def _run(args: argparse.Namespace) -> int:
                     start_pose=args.start_pose, fix=args.fix,
                     body_pose_file=args.body_pose_file, max_failed_ticks=args.max_failed_ticks,
                     **({} if args.watchdog_s is None else {"watchdog_s": args.watchdog_s}))
-    summary = _hardware_fault(lambda: run_robot(cfg, _weights(args.weights)))
+    weights = _weights(args.weights, robot=_robot(args))
+    summary = _hardware_fault(lambda: run_robot(cfg, weights))
     if isinstance(summary, int):
         return summary
     for k, v in summary.items():
@@ -1439,10 +1516,9 @@ def _human(value: Any) -> str:
 
 def _replay(args: argparse.Namespace) -> int:
     from locoadapt.replay import replay
-    from locoadapt.robots.morf import MORF
 
     _out_file(args.out, "--out", ".html")
-    path = replay(args.run_dir, args.out, args.trial, MORF)
+    path = replay(args.run_dir, args.out, args.trial, args.robot)
     print(f"replay written to {path} (open it in a browser; it needs no server or network)")
     return 0
 
@@ -1516,7 +1592,7 @@ def _cot_frequency(args: argparse.Namespace) -> int:
     out = _out_dir(args.out, "OUT")
     if args.dil_trials and not args.dil_seconds > 30.0:
         raise UserError("--dil-seconds: expected more than 30 (the settled window)")
-    weights = _weights(args.weights)
+    weights = _weights(args.weights, robot=_robot(args))
     kw = {} if args.frequencies is None else {"frequencies_hz": args.frequencies}
     if args.course_frequencies is not None:
         if not args.course_trials:
@@ -1536,14 +1612,23 @@ def _cot_frequency(args: argparse.Namespace) -> int:
 
 def _servo_delay(args: argparse.Namespace) -> int:
     from locoadapt.experiments import delay
-    from locoadapt.robots.morf import MORF
 
     out = _out_dir(args.out, "OUT")
     with _locked(out):
-        result = delay.measure(MORF, delay.DelayConfig(physics_timestep_s=args.physics_timestep))
+        result = delay.measure(_robot(args),
+                               delay.DelayConfig(physics_timestep_s=args.physics_timestep))
         delay.write(out, result)
     print(delay.render(result))
     print(f"outputs in {out}")
+    return 0
+
+
+def _robots(args: argparse.Namespace) -> int:
+    from locoadapt.robots import DEFAULT_ROBOT
+    from locoadapt.robots.listing import robots_table
+
+    print(robots_table())
+    print(f"(--robot NAME on the commands; default {DEFAULT_ROBOT})")
     return 0
 
 
@@ -1628,8 +1713,24 @@ def _study_combine(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_robots(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import robots_study as rs
+
+    out = _out_dir(args.out)
+    names = () if args.robots is None else tuple(n.strip() for n in args.robots.split(","))
+    cfg = rs.RobotsStudyConfig(robots=names, trials=args.trials, seconds=args.seconds,
+                               seed=args.seed, threads=args.threads)
+    rs.compared_robots(cfg)
+    with _locked(out):
+        result = rs.run(cfg)
+        rs.write(out, result)
+    print(rs.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
 _STUDIES = {"rise": _study_rise, "learning": _study_learning, "course": _study_course,
-            "combine": _study_combine}
+            "combine": _study_combine, "robots": _study_robots}
 """``locoadapt study NAME``: the future-work studies (issue 18)."""
 
 
@@ -1666,7 +1767,7 @@ def _sweep(args: argparse.Namespace) -> int:
         raise UserError(f"--kind {args.kind}: the sweep file {args.file} is a {spec.kind} sweep")
     spec = with_cli(spec, parse_cli_params(args.param, spec.kind), trials=args.trials,
                     layout=None if args.layout is None else str(args.layout),
-                    weights=args.weights, task=args.task)
+                    weights=args.weights, task=args.task, robot=args.robot)
     out = _out_dir(args.out)
     budget.check_threads(args.threads)
     if args.workers > budget.MAX_THREADS:
@@ -1705,6 +1806,7 @@ def _sweep(args: argparse.Namespace) -> int:
 COMMANDS = {"demo": _demo, "learn": _learn, "evaluate": _evaluate, "course": _course,
             "reproduce": _reproduce, "view": _view, "servo": _servo, "run": _run,
             "emulate": _emulate, "physics-study": _physics_study, "bench": _bench,
+            "robots": _robots,
             "convergence-study": _convergence_study, "cot-frequency": _cot_frequency,
             "servo-delay": _servo_delay, "sweep": _sweep, "replay": _replay, "study": _study}
 

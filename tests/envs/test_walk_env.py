@@ -8,7 +8,7 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium")
 
 from locoadapt.envs import WALK_ENV_ID  # noqa: E402
-from locoadapt.envs.walk_env import OBS_DIM, MorfWalkEnv  # noqa: E402
+from locoadapt.envs.walk_env import MorfWalkEnv  # noqa: E402
 from locoadapt.errors import UserError  # noqa: E402
 
 
@@ -23,7 +23,7 @@ def test_check_env():
 def test_registered():
     env = gymnasium.make(WALK_ENV_ID, max_steps=5)
     obs, _ = env.reset(seed=1)
-    assert obs.shape == (OBS_DIM,)
+    assert obs.shape == (48,)            # MORF: 18 + 18 + 3 + 3 + 6
     env.close()
 
 

@@ -1,14 +1,17 @@
 """``MorfWalkEnv``: the walk task as a Gymnasium environment (direct joint-space control).
 
+Any registered robot walks in it (``robot=NAME``, default the registry's, MORF); the sizes
+below are MORF's (J = 18 joints, L = 6 legs).
+
 Spaces
 ------
-- action: ``Box(-0.8, 0.8, (18,), float32)``, joint target offsets (rad) added to the
-  standing pose :attr:`~locoadapt.robots.spec.RobotSpec.standing_pose_rad` of MORF,
+- action: ``Box(-0.8, 0.8, (J,), float32)``, joint target offsets (rad) added to the
+  robot's standing pose :attr:`~locoadapt.robots.spec.RobotSpec.standing_pose_rad`,
   leg-major; actions outside the box are clipped.
-- observation: ``Box(low, high, (48,), float32)``: joint positions (18, rad, +-2 pi),
-  joint velocities (18, rad/s, +-250), roll, pitch (+-pi) and unwrapped yaw (+-1000 rad),
-  IMU gyro (3, rad/s, +-100) and foot contacts (6, 0/1), in that order
-  (:data:`OBS_LAYOUT`); values are clipped to the bounds.
+- observation: ``Box(low, high, (2 J + 6 + L,), float32)`` (48 on MORF): joint positions
+  (J, rad, +-2 pi), joint velocities (J, rad/s, +-250), roll, pitch (+-pi) and unwrapped
+  yaw (+-1000 rad), IMU gyro (3, rad/s, +-100) and foot contacts (L, 0/1), in that order
+  (:func:`obs_layout`); values are clipped to the bounds.
 
 Reward per step (60 Hz)
 -----------------------
@@ -33,21 +36,30 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from locoadapt.robots.morf import MORF
+from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
 from locoadapt.tasks import get_task
 
-OBS_LAYOUT: tuple[tuple[str, int], ...] = (
-    ("joint_pos", MORF.n_joints), ("joint_vel", MORF.n_joints), ("rpy", 3), ("gyro", 3),
-    ("foot_contact", MORF.n_legs),
-)
-OBS_DIM = sum(n for _, n in OBS_LAYOUT)
+
+def obs_layout(robot: RobotSpec) -> tuple[tuple[str, int], ...]:
+    """(name, size) of the observation's parts, in order, for ``robot``."""
+    return (("joint_pos", robot.n_joints), ("joint_vel", robot.n_joints), ("rpy", 3),
+            ("gyro", 3), ("foot_contact", robot.n_legs))
+
+
 _OBS_BOUND = {"joint_pos": [2 * np.pi], "joint_vel": [250.0], "rpy": [np.pi, np.pi, 1000.0],
               "gyro": [100.0], "foot_contact": [1.0]}
-OBS_HIGH = np.concatenate([np.broadcast_to(_OBS_BOUND[k], (n,)) for k, n in OBS_LAYOUT]
+
+
+def obs_bounds(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 bounds of the observation of ``robot`` (contacts 0 to 1)."""
+    layout = obs_layout(robot)
+    high = np.concatenate([np.broadcast_to(_OBS_BOUND[k], (n,)) for k, n in layout]
                           ).astype(np.float32)
-OBS_LOW = np.where(np.arange(OBS_DIM) >= OBS_DIM - MORF.n_legs, 0.0, -OBS_HIGH
+    low = np.where(np.arange(high.size) >= high.size - robot.n_legs, 0.0, -high
                    ).astype(np.float32)
+    return low, high
+
 
 ACTION_LIMIT_RAD = 0.8
 FALL_HEIGHT_M = 0.05
@@ -75,7 +87,8 @@ class _Metadata:
 
 
 class MorfWalkEnv(gymnasium.Env):
-    """MORF on flat ground, one simulation, 60 Hz actions (module docstring for details).
+    """A robot (MORF unless ``robot`` names another) on flat ground, one simulation, 60 Hz
+    actions (module docstring for details).
 
     Args:
         render_mode: ``None`` or ``"rgb_array"``.
@@ -83,6 +96,7 @@ class MorfWalkEnv(gymnasium.Env):
         release_time_s: the start-up hold of the body (s).
         reset_noise_rad: half width of the uniform joint perturbation at reset.
         width, height: size of rendered frames.
+        robot: a registered robot's name or a spec (None: the registry's default).
     """
 
     metadata = _Metadata()
@@ -95,6 +109,7 @@ class MorfWalkEnv(gymnasium.Env):
         reset_noise_rad: float = 0.02,
         width: int = 640,
         height: int = 480,
+        robot: str | RobotSpec | None = None,
     ):
         if render_mode is not None and render_mode not in _METADATA["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {_METADATA['render_modes']}")
@@ -102,15 +117,16 @@ class MorfWalkEnv(gymnasium.Env):
         self.max_steps = int(max_steps)
         self.reset_noise_rad = float(reset_noise_rad)
         self.width, self.height = int(width), int(height)
-        self.task = get_task("walk", MORF)
+        self.task = get_task("walk", robot)
         self.robot = self.task.robot
+        self._obs_low, self._obs_high = obs_bounds(self.robot)
         self.sim = BatchSimulation(
             self.task.build_model(), 1, self.robot,
             SimulationConfig(release_time_s=release_time_s, n_threads=1))
         self.dt = self.sim.timing.control_period_s
         self.action_space = spaces.Box(-ACTION_LIMIT_RAD, ACTION_LIMIT_RAD,
                                        (self.robot.n_joints,), dtype=np.float32)
-        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
+        self.observation_space = spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
         self._renderer = None
         self._camera = None
         self._steps = 0
@@ -164,15 +180,14 @@ class MorfWalkEnv(gymnasium.Env):
             self._renderer = None
 
     # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _vector(obs) -> np.ndarray:
+    def _vector(self, obs) -> np.ndarray:
         vec = np.concatenate([
             obs.joint_pos[0], obs.joint_vel[0],
             [obs.roll[0], obs.pitch[0], obs.yaw[0]], obs.gyro[0],
             obs.foot_contact[0].astype(float),
         ])
         vec = np.nan_to_num(vec, nan=0.0, posinf=0.0, neginf=0.0)
-        return np.clip(vec, OBS_LOW, OBS_HIGH).astype(np.float32)
+        return np.clip(vec, self._obs_low, self._obs_high).astype(np.float32)
 
     def _info(self, obs, terms: dict[str, float]) -> dict[str, Any]:
         return {

@@ -22,8 +22,12 @@ from locoadapt.control.network import CPGRBFNetwork, fit_pattern_weights
 from locoadapt.control.plant import SyntheticServoPlant
 from locoadapt.control.rbf import RBFLayer
 from locoadapt.errors import UserError
-from locoadapt.robots.morf import MORF
-from locoadapt.robots.morf.constants import JOINTS, LEGS, N_JOINT_TYPES, N_JOINTS
+from locoadapt.robots import get_robot
+
+MORF = get_robot("morf")
+"""The robot whose joint layout and tripod phases the demo uses."""
+JOINTS, LEGS = MORF.joint_types, MORF.legs
+N_JOINT_TYPES, N_JOINTS = MORF.n_joint_types, MORF.n_joints
 
 control_rate_hz = 60.0
 start_frequency_hz = 0.30

@@ -177,4 +177,5 @@ def _figures(task: Task, results: dict[str, RolloutResult], out: Path) -> None:
         sl = slice(j * leg, j * leg + j)
         joint_pattern_figure(out / f"joint_patterns_{m.name}.png", t, w["commands"][0, :, sl],
                              wo["commands"][0, :, sl],
-                             f"Left front leg commands with / without the {m.name} module")
+                             f"Leg {task.robot.legs[leg]} commands with / without the {m.name} "
+                             "module", task.robot.joint_types)

@@ -40,6 +40,7 @@ from locoadapt.learn.cmaes import CMAES, CMAESConfig
 from locoadapt.learn.pibb import PIBB, PIBBConfig
 from locoadapt.learn.rollout import MujocoBatchEngine
 from locoadapt.learn.weights import WeightSet, load_shipped, load_weights
+from locoadapt.robots import DEFAULT_ROBOT, robot_names
 from locoadapt.schema import Reader
 from locoadapt.sim.simulation import SimulationConfig
 from locoadapt.tasks import Task, get_task
@@ -75,7 +76,7 @@ FREQUENCY_ADAPTATIONS = ("fixed", "dil")
 0.30 Hz, throughout), ``dil`` (the DIL with the robot's calibration adapts the CPG from
 ``frequency_hz`` during every rollout)."""
 
-_OPTIONAL_FIELDS = {"optimizer": "pibb", "frequency_adaptation": "fixed"}
+_OPTIONAL_FIELDS = {"optimizer": "pibb", "frequency_adaptation": "fixed", "robot": DEFAULT_ROBOT}
 """Run-config fields written only when not at these defaults (older files lack them)."""
 
 
@@ -93,9 +94,13 @@ class LearnConfig:
     pibb: PIBBConfig = field(default_factory=PIBBConfig)
     optimizer: str = "pibb"
     frequency_adaptation: str = "fixed"
+    robot: str = DEFAULT_ROBOT
 
     def __post_init__(self) -> None:
-        if not get_task(self.task).learnable:
+        if self.robot not in robot_names():
+            raise UserError(f"--robot: expected one of {', '.join(robot_names())}, got "
+                            f"{self.robot!r}")
+        if not get_task(self.task, self.robot).learnable:
             raise UserError(f"task {self.task!r} is not a learning task")
         if self.optimizer not in OPTIMIZERS:
             raise UserError(f"--optimizer: expected one of {', '.join(OPTIMIZERS)}, got "
@@ -155,7 +160,8 @@ def read_run_config(r: Reader, d: Any, path: str) -> LearnConfig:
     for key in ("h", "sigma", "first_iteration_factor"):
         pibb_kw[key] = r.number(pd[key], at(f"pibb.{key}"), gt=0)
     pibb_kw["decay"] = r.number(pd["decay"], at("pibb.decay"), gt=0, le=1)
-    choices = {"optimizer": tuple(OPTIMIZERS), "frequency_adaptation": FREQUENCY_ADAPTATIONS}
+    choices = {"optimizer": tuple(OPTIMIZERS), "frequency_adaptation": FREQUENCY_ADAPTATIONS,
+               "robot": robot_names()}
     extra = {}
     for key, default in _OPTIONAL_FIELDS.items():
         value = d.get(key, default)
@@ -171,12 +177,12 @@ def _frozen_weights(task: Task, cfg: LearnConfig) -> WeightSet:
     the base (given, or shipped) while learning a module."""
     if task.learns is None:
         return WeightSet.zeros(robot=task.robot)
-    return load_weights(cfg.base, task.robot) if cfg.base else load_shipped()
+    return load_weights(cfg.base, task.robot) if cfg.base else load_shipped(task.robot)
 
 
 def make_engine(cfg: LearnConfig, threads: int = 0) -> MujocoBatchEngine:
     """The batched rollout engine for ``cfg``'s task, with the frozen weights it needs."""
-    task = get_task(cfg.task)
+    task = get_task(cfg.task, cfg.robot)
     if cfg.frequency_adaptation == "dil":
         controller = ControllerConfig(frequency_hz=cfg.frequency_hz, adapt_frequency=True,
                                       dil=task.robot.dil,
@@ -238,7 +244,7 @@ class Learner:
             raise UserError(f"{path}: the run there used other settings "
                             f"({_diff(saved.to_json(), cfg.to_json())}); resume with the same "
                             "options")
-        task = get_task(cfg.task)
+        task = get_task(cfg.task, cfg.robot)
         dim = ControllerConfig().n_kernels * task.robot.n_joint_types
         items = r.list(state["optimizers"], "optimizers", length=cfg.runs,
                        what="optimizer states (one per run)")
@@ -447,7 +453,7 @@ def _learn(learner: Learner, cfg: LearnConfig, out_dir: Path, progress: bool, pl
     save_json_atomic(Path(out_dir) / "timing.json", {
         "wall_s_this_session": time.perf_counter() - t0,
         "simulated_s_total": cfg.runs * cfg.rollouts * cfg.iterations
-        * get_task(cfg.task).duration_s})
+        * get_task(cfg.task, cfg.robot).duration_s})
     if plots:
         from locoadapt.experiments.plots import learning_figures
 

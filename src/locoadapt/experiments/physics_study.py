@@ -84,7 +84,11 @@ from locoadapt.learn.weights import load_shipped  # noqa: E402
 from locoadapt.metrics import SLIP_SPEED_MPS as _SLIP_SPEED_MPS  # noqa: E402
 from locoadapt.metrics import WORST as _WORST  # noqa: E402
 from locoadapt.metrics import slippage as _slippage  # noqa: E402
-from locoadapt.robots.morf import MORF, MORF_DIL  # noqa: E402
+from locoadapt.robots import get_robot  # noqa: E402
+
+MORF = get_robot("morf")
+"""The robot whose physics settings this study weighs (the paper's)."""
+MORF_DIL = MORF.dil
 from locoadapt.sim.simulation import (  # noqa: E402
     BatchSimulation,
     SimulationConfig,

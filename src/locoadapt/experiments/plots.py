@@ -14,19 +14,24 @@ from locoadapt.control.cpg import cpg_cycle, hz_to_phi  # noqa: E402
 from locoadapt.control.network import CPGRBFNetwork  # noqa: E402
 from locoadapt.control.rbf import RBFLayer  # noqa: E402
 from locoadapt.io import save_figure  # noqa: E402
-from locoadapt.robots.morf import constants as morf  # noqa: E402
+from locoadapt.robots import get_robot  # noqa: E402
+from locoadapt.robots.spec import RobotSpec  # noqa: E402
 
-JOINT_LABELS = {"tc": "TC", "cf": "CF", "ft": "FT"}
+
+def joint_label(joint_type: str) -> str:
+    """A joint type as the paper writes it (``tc`` -> TC)."""
+    return joint_type.upper()
 
 
-def leg_pattern(base: np.ndarray, leg: int = 0, n_points: int = 200,
+def leg_pattern(base: np.ndarray, robot: RobotSpec, leg: int = 0, n_points: int = 200,
                 frequency_hz: float = 0.30) -> np.ndarray:
-    """(n_points, 3) joint angles (rad, standing pose added) of one leg over one CPG period."""
+    """(n_points, J) joint angles (rad, standing pose added) of one leg of ``robot`` over
+    one CPG period."""
     rbf = RBFLayer.from_cpg(frequency_hz=frequency_hz)
-    net = CPGRBFNetwork(rbf, base, morf.TRIPOD_PHASE)
+    net = CPGRBFNetwork(rbf, base, robot.leg_phase)
     cycle = cpg_cycle(float(hz_to_phi(frequency_hz)), n_points)
     out = net(cycle)[:, leg, :]
-    return out + morf.STANDING_POSE.reshape(morf.N_LEGS, 3)[leg]
+    return out + robot.standing_pose_rad.reshape(robot.n_legs, robot.n_joint_types)[leg]
 
 
 def reward_curve(ax, rows: list[dict], label: str = "") -> None:
@@ -59,19 +64,20 @@ def learning_figures(out: Path, rows: list[dict], snapshots: dict, cfg,
     save_figure(fig, paths[-1])
     plt.close(fig)
     if base_pattern and snapshots:
+        robot = get_robot(cfg.robot)
         its = sorted(int(k) for k in snapshots)
-        fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+        fig, axes = plt.subplots(robot.n_joint_types, 1, figsize=(6, 6), sharex=True)
         phase = np.linspace(0, 1, 200)
         for it in its:
-            base = np.asarray(snapshots[str(it)][0]).reshape(20, 3)
-            pat = leg_pattern(base)
+            base = np.asarray(snapshots[str(it)][0]).reshape(-1, robot.n_joint_types)
+            pat = leg_pattern(base, robot)
             final = it == its[-1]
             for j, ax in enumerate(axes):
                 ax.plot(phase, np.rad2deg(pat[:, j]), color="C0" if final else "C1",
                         alpha=1.0 if final else 0.25, lw=2 if final else 1,
                         label=f"iteration {it}" if final or it == its[0] else None)
         for j, ax in enumerate(axes):
-            ax.set_ylabel(f"{JOINT_LABELS[morf.JOINTS[j]]} (deg)")
+            ax.set_ylabel(f"{joint_label(robot.joint_types[j])} (deg)")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7)
         axes[-1].set_xlabel("CPG period (0.30 Hz)")
@@ -103,14 +109,14 @@ def with_without_figure(path: Path, time_s: np.ndarray, with_: np.ndarray, witho
 
 
 def joint_pattern_figure(path: Path, time_s: np.ndarray, with_: np.ndarray, without: np.ndarray,
-                         title: str) -> Path:
-    """One leg's three joint commands with and without a module (Fig. 2G/2K); arrays
-    (T, 3) rad."""
-    fig, axes = plt.subplots(3, 1, figsize=(6, 5.5), sharex=True)
+                         title: str, joint_types: tuple[str, ...]) -> Path:
+    """One leg's joint commands with and without a module (Fig. 2G/2K); arrays (T, J) rad,
+    J = ``len(joint_types)``."""
+    fig, axes = plt.subplots(len(joint_types), 1, figsize=(6, 5.5), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(time_s, np.rad2deg(without[:, j]), color="C3", label="without module")
         ax.plot(time_s, np.rad2deg(with_[:, j]), color="C0", label="with module")
-        ax.set_ylabel(f"{JOINT_LABELS[morf.JOINTS[j]]} (deg)")
+        ax.set_ylabel(f"{joint_label(joint_types[j])} (deg)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[0].set_title(title)

@@ -14,39 +14,45 @@ import mujoco
 import numpy as np
 
 from locoadapt.episode import run_episode
-from locoadapt.robots.morf import MJCF_PATH, MORF
-from locoadapt.robots.morf import constants as c
+from locoadapt.robots import get_robot, resolve_robot
+from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.scene import build_model
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
 from locoadapt.tasks import get_task
 from locoadapt.tasks.patterns import TripodController
 
-FT = c.JOINTS.index("ft")
+MORF = get_robot("morf")
+"""The robot this report measures against the real robot's specifications."""
+FT = MORF.joint_types.index("ft")
 
 
-def foot_positions(model: mujoco.MjModel, qpos_joints: np.ndarray) -> np.ndarray:
-    """(6, 3) world positions (m) of the foot sites with the 18 joints at ``qpos_joints``
-    (rad) and the trunk at the model's default pose."""
+def foot_positions(model: mujoco.MjModel, qpos_joints: np.ndarray,
+                   robot: RobotSpec | None = None) -> np.ndarray:
+    """(L, 3) world positions (m) of the foot sites of ``robot`` (None: the default) with
+    its joints at ``qpos_joints`` (rad) and the trunk at the model's default pose."""
+    robot = resolve_robot(robot)
     d = mujoco.MjData(model)
-    adr = [model.jnt_qposadr[model.joint(n).id] for n in c.JOINT_NAMES]
+    adr = [model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names]
     d.qpos[adr] = qpos_joints
     mujoco.mj_kinematics(model, d)
-    return np.array([d.site(s).xpos.copy() for s in c.FOOT_SITES])
+    return np.array([d.site(f"{leg}_foot").xpos.copy() for leg in robot.legs])
 
 
-def leg_lengths_m(model: mujoco.MjModel) -> np.ndarray:
-    """(6,) distance (m) from each TC joint to the foot tip's surface, leg stretched (all
-    joints 0): foot-site distance plus the foot sphere's radius."""
-    feet = foot_positions(model, np.zeros(c.N_JOINTS))
+def leg_lengths_m(model: mujoco.MjModel, robot: RobotSpec | None = None) -> np.ndarray:
+    """(L,) distance (m) from each TC joint to the foot tip's surface, leg stretched (all
+    joints 0): foot-site distance plus the foot sphere's radius (from the model)."""
+    robot = resolve_robot(robot)
+    feet = foot_positions(model, np.zeros(robot.n_joints), robot)
     d = mujoco.MjData(model)
     mujoco.mj_kinematics(model, d)
-    tc = np.array([d.xpos[model.body(f"{leg}_coxa").id] for leg in c.LEGS])
-    return np.linalg.norm(feet - tc, axis=1) + c.foot_radius_m
+    tc = np.array([d.xpos[model.body(f"{leg}_coxa").id] for leg in robot.legs])
+    radius = np.array([model.geom(f"{leg}_foot").size[0] for leg in robot.legs])
+    return np.linalg.norm(feet - tc, axis=1) + radius
 
 
 def held_simulation(n_sims: int = 2) -> BatchSimulation:
     """MORF held in the air by its weld for the whole run (it is never released)."""
-    return BatchSimulation(build_model(MJCF_PATH), n_sims, MORF,
+    return BatchSimulation(build_model(MORF.mjcf_path), n_sims, MORF,
                            SimulationConfig(release_time_s=1e9, n_threads=1))
 
 
@@ -54,7 +60,7 @@ def peak_ft_speed(sim: BatchSimulation, performance: np.ndarray) -> np.ndarray:
     """(n_sims,) peak FT joint speed (rad/s, over the six legs) of a no-load step from
     -2.8 rad to 0.1 rad with motor performance ``performance`` (n_sims,); ``sim`` must be
     held (see :func:`held_simulation`)."""
-    cmd = np.tile(c.STANDING_POSE, (sim.n_sims, 1))
+    cmd = np.tile(MORF.standing_pose_rad, (sim.n_sims, 1))
     cmd[:, FT::3] = -2.8
     sim.reset(joint_pos=cmd)
     sim.set_motor_performance(performance)
@@ -83,7 +89,7 @@ def tripod_tracking_error_rad(frequency_hz: float, seconds: float = 4.0) -> floa
 
 def measure() -> dict[str, float]:
     """All the figures, keyed by name with the unit in the key."""
-    model = build_model(MJCF_PATH)
+    model = build_model(MORF.mjcf_path)
     sim = held_simulation(2)
     nominal, slow = peak_ft_speed(sim, np.array([1.0, 0.7]))
     return {
@@ -101,10 +107,11 @@ def main() -> None:
     """Print the measured figures next to the real robot's."""
     m = measure()
     spec = {
-        "total_mass_kg": f"{c.total_mass_kg} (real MORF)",
+        "total_mass_kg": f"{MORF.mass_kg} (real MORF)",
         "leg_length_m": "0.25 (real MORF)",
-        "no_load_speed_radps": f"{c.no_load_speed_radps:.2f} (XM430-W350 at 12 V)",
-        "no_load_speed_0.7_radps": f"{0.7 * c.no_load_speed_radps:.2f} (0.7 x rated)",
+        "no_load_speed_radps": f"{MORF.servo.no_load_speed_radps:.2f} (XM430-W350 at 12 V)",
+        "no_load_speed_0.7_radps": f"{0.7 * MORF.servo.no_load_speed_radps:.2f} (0.7 x "
+                                   "rated)",
         "speed_ratio_0.7": "0.7",
         "tracking_error_0.3hz_rad": "-",
         "tracking_error_1.6hz_rad": "> 2 x the 0.3 Hz error (test)",

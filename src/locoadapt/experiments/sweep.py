@@ -59,7 +59,7 @@ from locoadapt.io import (
     save_json_atomic,
     write_text_atomic,
 )
-from locoadapt.robots.morf import MORF
+from locoadapt.robots import get_robot, robot_names
 
 KINDS = ("course", "evaluate", "learn")
 VARIATION_NAMES = ("default", "none")
@@ -83,8 +83,8 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
           "DIL adaptation on (true) or a fixed frequency (false)"),
     Param("frequency_hz", float, KINDS, 0.30,
           "CPG frequency (Hz): the DIL's start or the fixed one; learn: learning frequency"),
-    Param("beta", float, ("course",), MORF.dil.beta,
-          "the DIL's error bias robot.dil.beta (rad)"),
+    Param("beta", float, ("course",), None,
+          "the DIL's error bias robot.dil.beta (rad; default the robot's, 0.02 on MORF)"),
     Param("motor_performance", float, ("course",), None,
           "motor performance in the slow zones (1 nominal; default the layout's)"),
     Param("step_height_m", float, ("course",), None,
@@ -106,7 +106,8 @@ PARAMS: dict[str, Param] = {p.name: p for p in (
     Param("seed", int, KINDS, 0, "seed of the configuration's trials / runs"),
 )}
 
-FILE_FIELDS = ("kind", "trials", "fixed", "grid", "points", "layout", "weights", "task")
+FILE_FIELDS = ("kind", "trials", "fixed", "grid", "points", "layout", "weights", "task",
+               "robot")
 
 
 def kind_params(kind: str) -> list[Param]:
@@ -120,8 +121,8 @@ class SweepSpec:
     trials, evaluation rollouts, learning runs), ``fixed`` values, a ``grid`` (name ->
     values; every combination), ``points`` (a list of name -> value, each crossed with the
     grid), a course ``layout`` file (None: the default course), a ``weights`` file/dir
-    (None: shipped; learn: the frozen base of module tasks) and the ``task`` (evaluate,
-    learn)."""
+    (None: shipped; learn: the frozen base of module tasks), the ``task`` (evaluate,
+    learn) and the ``robot`` (a registered name; None: the default robot)."""
 
     kind: str = "course"
     trials: int = 4
@@ -131,6 +132,7 @@ class SweepSpec:
     layout: str | None = None
     weights: str | None = None
     task: str | None = None
+    robot: str | None = None
 
     def __post_init__(self) -> None:
         validate_spec(self.to_json(), "sweep")
@@ -146,8 +148,11 @@ class SweepSpec:
 
     def expand(self) -> list[dict[str, Any]]:
         """Every configuration's parameters (defaults, then fixed, point, grid values), in
-        order: points outer, grid combinations inner (last grid name fastest)."""
+        order: points outer, grid combinations inner (last grid name fastest). A
+        parameter whose default is the robot's (``beta``: its DIL's) gets the robot's."""
         defaults = {p.name: p.default for p in kind_params(self.kind)}
+        if "beta" in defaults and defaults["beta"] is None:
+            defaults["beta"] = get_robot(self.robot).dil.beta
         names = list(self.grid)
         out = []
         for point in (self.points or [{}]):
@@ -161,7 +166,7 @@ class SweepSpec:
                              "fixed": dict(self.fixed),
                              "grid": {k: list(v) for k, v in self.grid.items()},
                              "points": [dict(p) for p in self.points]}
-        for k in ("layout", "weights", "task"):
+        for k in ("layout", "weights", "task", "robot"):
             if getattr(self, k) is not None:
                 d[k] = getattr(self, k)
         return d
@@ -226,9 +231,12 @@ def validate_spec(d: Mapping[str, Any], source: str) -> SweepSpec | None:
     if not (isinstance(trials, int) and not isinstance(trials, bool) and trials >= 1):
         raise UserError(f"{source}: field 'trials': expected a positive integer, got "
                         f"{_describe(trials)}")
-    for k in ("layout", "weights", "task"):
+    for k in ("layout", "weights", "task", "robot"):
         if k in d and not isinstance(d[k], str):
             raise UserError(f"{source}: field '{k}': expected a string, got {_describe(d[k])}")
+    if "robot" in d and d["robot"] not in robot_names():
+        raise UserError(f"{source}: field 'robot': expected one of {', '.join(robot_names())}, "
+                        f"got {_describe(d['robot'])}")
     if "layout" in d and kind != "course":
         raise UserError(f"{source}: field 'layout': only course sweeps have a layout")
     if "task" in d:
@@ -309,7 +317,8 @@ def spec_from_json(d: Mapping[str, Any], source: str, base_dir: Path | None = No
         fixed={k: typed(k, v) for k, v in d.get("fixed", {}).items()},
         grid={k: [typed(k, v) for v in vs] for k, vs in d.get("grid", {}).items()},
         points=tuple({k: typed(k, v) for k, v in p.items()} for p in d.get("points", [])),
-        layout=path(d.get("layout")), weights=path(weights), task=d.get("task"))
+        layout=path(d.get("layout")), weights=path(weights), task=d.get("task"),
+        robot=d.get("robot"))
 
 
 def load_sweep_file(path: Path) -> SweepSpec:
@@ -381,7 +390,8 @@ def parse_cli_params(items: Iterable[str], kind: str) -> dict[str, list[Any]]:
 def with_cli(spec: SweepSpec, grid: Mapping[str, list[Any]], trials: int | None = None,
              **base: Any) -> SweepSpec:
     """``spec`` with command-line grid entries (they replace the file's fixed or grid value
-    of that name), trials and base settings (layout, weights, task) that are not None."""
+    of that name), trials and base settings (layout, weights, task, robot) that are not
+    None."""
     for name in grid:
         if any(name in p for p in spec.points):
             raise UserError(f"--param {name}: already set by the sweep file's points")
@@ -430,9 +440,10 @@ def check_sweep(spec: SweepSpec, workers: int = 1, threads: int = 0) -> None:
         from locoadapt.tasks.course import CourseLayout, default_course
 
         layout = CourseLayout.load(Path(spec.layout)) if spec.layout else default_course()
-    rate = MORF.control_rate_hz
-    dil_lo = float(phi_to_hz(MORF.dil.phi_min, rate))
-    dil_hi = float(phi_to_hz(MORF.dil.phi_max, rate))
+    robot = get_robot(spec.robot)
+    rate = robot.control_rate_hz
+    dil_lo = float(phi_to_hz(robot.dil.phi_min, rate))
+    dil_hi = float(phi_to_hz(robot.dil.phi_max, rate))
     layout_name = f"the layout {spec.layout}" if spec.layout else "the default course"
 
     def refuse(name: str, value: Any, why: str) -> None:
@@ -472,12 +483,12 @@ def check_sweep(spec: SweepSpec, workers: int = 1, threads: int = 0) -> None:
             est = budget.simulation(spec.trials, max(max_time, 0.0) * rate,
                                     budget.RECORD_COURSE_BYTES_PER_TICK, threads)
         elif spec.kind == "evaluate":
-            task = get_task(spec.task or "walk")
+            task = get_task(spec.task or "walk", robot)
             duration = p.get("duration_s") or task.duration_s
             est = budget.simulation(spec.trials, max(duration, 0.0) * rate,
                                     budget.RECORD_ALL_BYTES_PER_TICK, threads)
         else:
-            task = get_task(spec.task or "walk")
+            task = get_task(spec.task or "walk", robot)
             iterations, rollouts = max(p["iterations"], 1), max(p["rollouts"], 1)
             est = budget.simulation(spec.trials * rollouts, task.duration_s * rate,
                                     budget.RECORD_ALL_BYTES_PER_TICK, threads,
@@ -673,6 +684,7 @@ class SweepRun:
 def make_jobs(spec: SweepSpec) -> list[SweepJob]:
     """Every configuration of ``spec`` as a job (layout and weights loaded once, here, and
     carried as data so that a remote worker needs no files)."""
+    robot = get_robot(spec.robot)
     layout = None
     if spec.layout is not None:
         from locoadapt.tasks.course import CourseLayout
@@ -682,13 +694,14 @@ def make_jobs(spec: SweepSpec) -> list[SweepJob]:
     if spec.weights is not None:
         from locoadapt.learn.weights import load_weights
 
-        ws = load_weights(spec.weights)              # a bad file: one line, here
+        ws = load_weights(spec.weights, robot)       # a bad file: one line, here
         if spec.kind != "learn":
             base, modules = np.array(ws.base), {k: np.array(v) for k, v in ws.modules.items()}
     return [SweepJob(point=i, kind=spec.kind, params=p, trials=spec.trials, layout=layout,
                      weights_base=base, weights_modules=modules,
                      weights_path=spec.weights if spec.kind == "learn" else None,
-                     task=spec.task or (None if spec.kind == "course" else "walk"))
+                     task=spec.task or (None if spec.kind == "course" else "walk"),
+                     robot=spec.robot)
             for i, p in enumerate(spec.expand())]
 
 

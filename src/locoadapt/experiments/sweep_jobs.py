@@ -24,7 +24,7 @@ import numpy as np
 
 from locoadapt.errors import UserError
 from locoadapt.learn.weights import WeightSet, load_shipped
-from locoadapt.robots.morf import MORF
+from locoadapt.robots import get_robot
 from locoadapt.robots.spec import RobotSpec
 
 OK, FAILED = "ok", "failed"
@@ -40,7 +40,8 @@ class SweepJob:
     """One configuration of a sweep: ``params`` (every parameter of the kind, resolved),
     ``trials`` (course trials, evaluation rollouts or learning runs), the course layout as
     its JSON (None: the default course), the weights' arrays (None: shipped) or, for
-    learning, the frozen base's path, and the task (evaluate, learn)."""
+    learning, the frozen base's path, the task (evaluate, learn) and the robot (a
+    registered name; None: the default robot)."""
 
     point: int
     kind: str
@@ -51,6 +52,7 @@ class SweepJob:
     weights_modules: Mapping[str, np.ndarray] | None = None
     weights_path: str | None = None
     task: str | None = None
+    robot: str | None = None
 
 
 def failed_rows(job: SweepJob, reason: str) -> list[dict[str, Any]]:
@@ -79,16 +81,18 @@ def slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
 
 
-def _robot(params: Mapping[str, Any]) -> RobotSpec:
-    beta = params.get("beta")
-    if beta is None or beta == MORF.dil.beta:
-        return MORF
-    return replace(MORF, dil=replace(MORF.dil, beta=float(beta)))
+def _robot(job: SweepJob) -> RobotSpec:
+    """The job's robot, with the configuration's DIL beta."""
+    robot = get_robot(job.robot)
+    beta = job.params.get("beta")
+    if beta is None or beta == robot.dil.beta:
+        return robot
+    return replace(robot, dil=replace(robot.dil, beta=float(beta)))
 
 
 def _weights(job: SweepJob, robot: RobotSpec) -> WeightSet:
     if job.weights_base is None:
-        ws = load_shipped()
+        ws = load_shipped(robot.name)
         return WeightSet(ws.base, dict(ws.modules), dict(ws.meta), robot=robot)
     return WeightSet(np.asarray(job.weights_base), dict(job.weights_modules or {}), robot=robot)
 
@@ -150,7 +154,7 @@ def _course_rows(job: SweepJob, threads: int) -> list[dict[str, Any]]:
     from locoadapt.experiments.course import ControllerSpec, CourseConfig, run_course
 
     p = job.params
-    robot = _robot(p)
+    robot = _robot(job)
     weights = _weights(job, robot)
     layout = course_layout(job)
     freq = float(p["frequency_hz"])
@@ -190,7 +194,7 @@ def _evaluate_rows(job: SweepJob, threads: int) -> list[dict[str, Any]]:
     from locoadapt.tasks import get_task
 
     p = job.params
-    robot = MORF
+    robot = _robot(job)
     task = replace(get_task(job.task or "walk", robot), variation=_variation(p))
     if p.get("duration_s") is not None:
         if not float(p["duration_s"]) > robot.metrics_start_s:
@@ -232,7 +236,8 @@ def run_learning_point(job: SweepJob, out_dir: Path, backend, threads: int = 0
     try:
         cfg = LearnConfig(task=job.task or "walk", iterations=int(p["iterations"]),
                           rollouts=int(p["rollouts"]), runs=job.trials, seed=int(p["seed"]),
-                          frequency_hz=float(p["frequency_hz"]), base=job.weights_path)
+                          frequency_hz=float(p["frequency_hz"]), base=job.weights_path,
+                          **({} if job.robot is None else {"robot": job.robot}))
         if not (np.isfinite(cfg.frequency_hz) and cfg.frequency_hz > 0):
             raise ValueError(f"frequency_hz: expected a positive frequency, got "
                              f"{cfg.frequency_hz}")

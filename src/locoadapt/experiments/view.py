@@ -20,6 +20,7 @@ from locoadapt.control.controller import ControllerConfig
 from locoadapt.episode import Controller, make_controller, run_episode
 from locoadapt.errors import UserError
 from locoadapt.learn.weights import WeightSet
+from locoadapt.robots import DEFAULT_ROBOT
 from locoadapt.sim.render import VideoWriter, save_frame_png, tracking_camera
 from locoadapt.sim.simulation import BatchSimulation
 from locoadapt.tasks import Task, get_task, registered_modules
@@ -34,12 +35,14 @@ NO_DISPLAY = (
 @dataclass(frozen=True)
 class ViewConfig:
     """What to watch: ``task`` for ``seconds`` (None: the task's duration) at
-    ``frequency_hz`` (the tripod's, or the controller's start frequency), seeded."""
+    ``frequency_hz`` (the tripod's, or the controller's start frequency), seeded, on
+    ``robot`` (a registered robot's name; weights given must be that robot's)."""
 
     task: str
     seconds: float | None = None
     frequency_hz: float = 0.30
     seed: int = 0
+    robot: str = DEFAULT_ROBOT
 
 
 def _controller(task: Task, n: int, frequency_hz: float, weights: WeightSet | None
@@ -56,7 +59,7 @@ def _controller(task: Task, n: int, frequency_hz: float, weights: WeightSet | No
 def watch(cfg: ViewConfig, weights: WeightSet | None, callbacks=()) -> BatchSimulation:
     """Run one episode of ``cfg.task`` (one simulation) with ``callbacks``; returns the
     simulation in its final state."""
-    task = get_task(cfg.task)
+    task = get_task(cfg.task, cfg.robot)
     sim = BatchSimulation(task.build_model(), 1, task.robot)
     n_ticks = None if cfg.seconds is None else int(round(cfg.seconds * task.control_rate_hz))
     run_episode(task, sim, _controller(task, 1, cfg.frequency_hz, weights),
@@ -94,7 +97,7 @@ class VideoCapture:
 def record_video(cfg: ViewConfig, out_path: Path, weights: WeightSet | None = None,
                  progress: bool = False) -> Path:
     """Film one episode of ``cfg.task`` to ``out_path`` (MP4, real time)."""
-    task = get_task(cfg.task)
+    task = get_task(cfg.task, cfg.robot)
     seconds = task.duration_s if cfg.seconds is None else cfg.seconds
     total = int(round(seconds * task.control_rate_hz)) // 2 + 1
     with VideoCapture(out_path, progress=progress, total_frames=total) as video:

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoadapt.robots.morf import MORF
-from locoadapt.robots.morf import constants as _morf
+from locoadapt.robots import get_robot
 
-ROBOT = MORF
-"""The robot the hardware package drives (its RobotSpec)."""
+MORF = ROBOT = get_robot("morf")
+"""The robot the hardware package drives (its RobotSpec, from the registry): the real
+MORF's Dynamixel bus, its servo IDs and calibration are this robot's, so hardware names it
+rather than taking ``--robot``."""
 JOINT_NAMES: tuple[str, ...] = MORF.joint_names
 """The 18 joint names, leg-major (``lf_tc``, ``lf_cf``, ``lf_ft``, ..., ``rh_ft``)."""
 N_JOINTS = MORF.n_joints
@@ -54,20 +55,13 @@ class ServoFigures:
 def link_inertia_kgm2() -> np.ndarray:
     """(18,) inertia (kg m^2) of the links each joint moves, about its axis (estimate).
 
-    Point masses at the middle of each link of the *stretched* leg (coxa, femur, tibia
-    masses and lengths from robots.morf.constants): an upper bound, since in the standing
-    pose the tibia hangs down. TC: the whole leg (about 0.0042 kg m^2); CF: femur + tibia
-    (about 0.0024); FT: the tibia (about 0.0005). All are small next to the 0.045 kg m^2
-    armature, so the estimate hardly matters for the servo model.
+    Point masses at the middle of each link of the *stretched* leg (the robot's
+    :attr:`~locoadapt.robots.spec.RobotSpec.link_inertia_kgm2`): an upper bound, since in
+    the standing pose the tibia hangs down. TC: the whole leg (about 0.0042 kg m^2); CF:
+    femur + tibia (about 0.0024); FT: the tibia (about 0.0005). All are small next to the
+    0.045 kg m^2 armature, so the estimate hardly matters for the servo model.
     """
-    lc, lf, lt = _morf.coxa_length_m, _morf.femur_length_m, _morf.tibia_length_m
-    mc, mf, mt = _morf.coxa_mass_kg, _morf.femur_mass_kg, _morf.tibia_mass_kg
-    per_type = {
-        "tc": mc * (lc / 2) ** 2 + mf * (lc + lf / 2) ** 2 + mt * (lc + lf + lt / 2) ** 2,
-        "cf": mf * (lf / 2) ** 2 + mt * (lf + lt / 2) ** 2,
-        "ft": mt * (lt / 2) ** 2,
-    }
-    return np.array([per_type[t] for t in JOINT_TYPES])
+    return np.array([ROBOT.link_inertia_kgm2[t] for t in JOINT_TYPES])
 
 
 @dataclass

@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from locoadapt.errors import UserError
 from locoadapt.io import load_json, save_json_atomic
-from locoadapt.robots.morf import MORF
+from locoadapt.robots import get_robot, resolve_robot, robot_names
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.schema import Reader, is_integer
 from locoadapt.tasks.modules import SubBehaviour, module_names
@@ -37,16 +38,21 @@ VERSION = 1
 @dataclass
 class WeightSet:
     """Base pattern W_b0 (H, J) and module weights W_bn (H, J) by module name (rad), for
-    ``robot`` (J = its joint types per leg)."""
+    ``robot`` (J = its joint types per leg; a spec, a registered name, or None for the
+    registry's default robot)."""
 
     base: np.ndarray
     modules: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
-    robot: RobotSpec = MORF
+    robot: RobotSpec | str | None = None
+
+    def __post_init__(self) -> None:
+        self.robot = resolve_robot(self.robot)
 
     @classmethod
-    def zeros(cls, n_kernels: int = 20, robot: RobotSpec = MORF) -> WeightSet:
+    def zeros(cls, n_kernels: int = 20, robot: RobotSpec | str | None = None) -> WeightSet:
         """All-zero weights: the standing pose, no modules (the 'no prior' start)."""
+        robot = resolve_robot(robot)
         return cls(np.zeros((n_kernels, robot.n_joint_types)), robot=robot)
 
     @property
@@ -102,10 +108,10 @@ def merge_learned(base: WeightSet,
     return out
 
 
-def load_weights(path: Path | str, robot: RobotSpec = MORF) -> WeightSet:
-    """Read a weights file for ``robot``, or the ``weights.json`` of a run directory
-    (``combined.json`` in a directory of shipped weights); :class:`UserError` naming the
-    file and field if it is wrong."""
+def load_weights(path: Path | str, robot: RobotSpec | str | None = None) -> WeightSet:
+    """Read a weights file for ``robot`` (None: the registered robot the file names), or
+    the ``weights.json`` of a run directory (``combined.json`` in a directory of shipped
+    weights); :class:`UserError` naming the file and field if it is wrong."""
     path = Path(path)
     if path.is_dir():
         run_file, shipped = path / "weights.json", path / "combined.json"
@@ -121,13 +127,15 @@ _OPTIONAL = ("joint_types", "modules", "sigma2", "learning_frequency_hz", "task"
              "best_run", "final_reward_per_run", "created_by", "notes")
 
 
-def read_weights(d: dict[str, Any], source: str, robot: RobotSpec = MORF) -> WeightSet:
+def read_weights(d: dict[str, Any], source: str,
+                 robot: RobotSpec | str | None = None) -> WeightSet:
     """Validate a parsed weights file strictly (one :class:`UserError` naming ``source``,
     the field and what was expected) and build the :class:`WeightSet`.
 
     Rules: ``format``/``version`` "locoadapt-weights"/1; ``robot`` and ``joint_types`` (if
-    given) those of ``robot``; ``n_kernels``, ``sigma2`` and ``learning_frequency_hz`` (if
-    given) the controller's (20, 0.04, 0.3: the CPG-RBF network these weights drive);
+    given) those of ``robot`` (None: ``robot`` names a registered robot, whose they are);
+    ``n_kernels``, ``sigma2`` and ``learning_frequency_hz`` (if given) the controller's
+    (20, 0.04, 0.3: the CPG-RBF network these weights drive);
     ``base`` and each of ``modules`` (registered module names) an n_kernels x J list of
     finite numbers with |w| <= 10 rad; the informational fields (task, created_by, notes:
     strings; seed, best_run: integers >= 0; final_reward_per_run: numbers) of their
@@ -141,6 +149,11 @@ def read_weights(d: dict[str, Any], source: str, robot: RobotSpec = MORF) -> Wei
     if not is_integer(d["version"]) or d["version"] != VERSION:
         r.fail("version", f"{VERSION} (this locoadapt reads version {VERSION} only)",
                d["version"])
+    if robot is None:
+        if not isinstance(d["robot"], str) or d["robot"] not in robot_names():
+            r.fail("robot", f"a registered robot ({', '.join(robot_names())})", d["robot"])
+        robot = get_robot(d["robot"])
+    robot = resolve_robot(robot)
     r.constant(d["robot"], "robot", robot.name)
     if "joint_types" in d and d["joint_types"] != list(robot.joint_types):
         r.fail("joint_types", f"{list(robot.joint_types)}", d["joint_types"])
@@ -186,11 +199,18 @@ def read_weights(d: dict[str, Any], source: str, robot: RobotSpec = MORF) -> Wei
     return WeightSet(base, modules, meta, robot)
 
 
-def shipped_weights_dir() -> Path:
-    """Folder of the weights shipped inside the package."""
-    return Path(__file__).resolve().parent.parent / "weights"
+def shipped_weights_dir(robot: RobotSpec | str | None = None) -> Path:
+    """Folder of the weights shipped for ``robot`` (None: the default robot), in its robot
+    folder; :class:`UserError` if it ships none."""
+    spec = resolve_robot(robot)
+    if spec.weights_dir is None:
+        raise UserError(f"robot {spec.name!r} ships no weights: learn them with locoadapt "
+                        f"learn walk --robot {spec.name}, or pass --weights")
+    return spec.weights_dir
 
 
-def load_shipped() -> WeightSet:
-    """The shipped weights: base + steer + climb merged (``weights/combined.json``)."""
-    return load_weights(shipped_weights_dir() / "combined.json")
+def load_shipped(robot: RobotSpec | str | None = None) -> WeightSet:
+    """The shipped weights of ``robot`` (None: the default robot): base and modules merged
+    (``combined.json`` of :func:`shipped_weights_dir`)."""
+    spec = resolve_robot(robot)
+    return load_weights(shipped_weights_dir(spec) / "combined.json", spec)

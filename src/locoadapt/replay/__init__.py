@@ -158,19 +158,30 @@ def _is_run_log(path: Path) -> bool:
     return head.startswith("tick,time_s")
 
 
-def replay(source: Path, out: Path | None, trials: Sequence[int] | None, robot: Any) -> Path:
+def replay(source: Path, out: Path | None, trials: Sequence[int] | None,
+           robot: Any = None) -> Path:
     """``locoadapt replay``: the page of ``source`` (see :func:`find_source`), written to
-    ``out`` (default: ``replay.html`` beside the recording, ``LOG.html`` beside a log)."""
+    ``out`` (default: ``replay.html`` beside the recording, ``LOG.html`` beside a log).
+    ``robot``: a spec or registered name; None: the robot the recording names (a run log
+    names none: the default robot)."""
     from locoadapt.replay.scene import root_qpos0, scene_model
+    from locoadapt.robots import get_robot, resolve_robot, robot_names
 
     src = find_source(source)
     if src.suffix == ".csv":
+        robot = resolve_robot(robot)
         walk = Recording(robot=robot.name, joint_names=tuple(robot.joint_names),
                          scene={"kind": "task", "task": "walk"}, trials=[])
         rec = from_run_log(src, robot, root_qpos0(scene_model(walk, robot), robot))
         default_out = src.with_suffix(".html")
     else:
         rec = load_recording(src)
+        if robot is None:
+            if rec.robot not in robot_names():
+                raise UserError(f"recording {src}: field 'robot': expected a registered robot "
+                                f"({', '.join(robot_names())}), got {rec.robot!r}")
+            robot = get_robot(rec.robot)
+        robot = resolve_robot(robot)
         if tuple(rec.joint_names) != tuple(robot.joint_names):
             raise UserError(f"recording {src}: field 'joint_names': expected the "
                             f"{robot.name}'s {len(robot.joint_names)} joints")

@@ -2,13 +2,15 @@
 
 Tasks, the batch simulation, the weights format and the controller factory all take a
 :class:`RobotSpec` (the way dm_control passes a walker to a task); nothing outside
-``robots/`` imports a particular robot's constants. Legs and joints are data: every per-leg
+``robots/`` imports a particular robot's constants: the registry
+(:func:`locoadapt.robots.get_robot`) gives a robot by name. Legs and joints are data: every per-leg
 or per-joint array is derived from :attr:`RobotSpec.legs` and :attr:`RobotSpec.joint_types`,
 with the joint vector leg-major (``index = leg * n_joint_types + joint``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -168,6 +170,12 @@ class RobotSpec:
         calibrations: the constants set to match a number from the paper
             (:mod:`locoadapt.robots.calibration`): a report lists them as "calibrated
             to ...", and the matched figures are not reproduced claims.
+        link_inertia_kgm2: per joint type, the inertia (kg m^2) of the links the joint
+            moves about its axis, an estimate (the servo model of
+            :mod:`locoadapt.hardware` uses it); empty if not given.
+        weights_dir: the folder of the robot's shipped weights (``combined.json`` and one
+            file per learned task), None if it ships none.
+        description: one line for ``locoadapt robots``.
     """
 
     name: str
@@ -195,6 +203,9 @@ class RobotSpec:
     dil: DILConfig
     sensors: SensorNames = field(default_factory=SensorNames)
     calibrations: tuple[Calibration, ...] = ()
+    link_inertia_kgm2: Mapping[str, float] = field(default_factory=dict)
+    weights_dir: Path | None = None
+    description: str = ""
 
     def __post_init__(self) -> None:
         n_l, n_j = len(self.legs), len(self.joint_types)

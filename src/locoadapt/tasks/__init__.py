@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from locoadapt.errors import UserError
-from locoadapt.robots.morf import MORF
+from locoadapt.robots import resolve_robot
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.tasks.base import Episode, Task, total_reward
 from locoadapt.tasks.climb import CLIMB, make_climb_task
@@ -54,13 +54,14 @@ def unregister_task(name: str) -> None:
     TASKS.pop(name)
 
 
-def get_task(name: str, robot: RobotSpec = MORF) -> Task:
-    """The task called ``name`` for ``robot``; a clear error naming the known ones otherwise."""
+def get_task(name: str, robot: RobotSpec | str | None = None) -> Task:
+    """The task called ``name`` for ``robot`` (a spec, a registered robot's name, or None:
+    the registry's default robot); a clear error naming the known ones otherwise."""
     try:
         factory = TASKS[name]
     except KeyError:
         raise UserError(f"unknown task {name!r}; expected one of {', '.join(TASKS)}") from None
-    return factory(robot)
+    return factory(resolve_robot(robot))
 
 
 def learnable_tasks() -> tuple[str, ...]:
@@ -68,7 +69,7 @@ def learnable_tasks() -> tuple[str, ...]:
     return tuple(name for name in TASKS if get_task(name).learnable)
 
 
-def learning_order(robot: RobotSpec = MORF) -> tuple[Task, ...]:
+def learning_order(robot: RobotSpec | str | None = None) -> tuple[Task, ...]:
     """The paper's learning sequence: the task that learns the base pattern, then the task
     that learns each registered module (in the modules' order) on that frozen base.
 

@@ -216,13 +216,15 @@ _LAYOUT_OPTIONAL = ("slow_zones", "walls", "steps", "step_positions_m", "lookahe
 
 def reserved_names(robot: RobotSpec | None = None) -> frozenset[str]:
     """Geom names a layout's boxes must not take: the scene's own ("floor", "hold") and
-    the robot's geoms and bodies (default: MORF's)."""
+    the robot's geoms and bodies (None: those of every registered robot, since a layout
+    file may be walked by any of them)."""
     import xml.etree.ElementTree as ET
 
-    if robot is None:
-        from locoadapt.robots.morf import MORF as robot
-    root = ET.parse(robot.mjcf_path).getroot()
-    names = {el.get("name") for el in root.iter() if el.tag in ("geom", "body")}
+    from locoadapt.robots import get_robot, robot_names
+
+    robots = [robot] if robot is not None else [get_robot(n) for n in robot_names()]
+    names = {el.get("name") for r in robots for el in ET.parse(r.mjcf_path).getroot().iter()
+             if el.tag in ("geom", "body")}
     return frozenset({"floor", HOLD_EQUALITY} | {n for n in names if n})
 
 

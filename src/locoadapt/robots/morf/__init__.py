@@ -13,6 +13,10 @@ from locoadapt.robots.spec import RobotSpec, ServoSpec
 
 MJCF_PATH = Path(__file__).with_name("morf.xml")
 
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
+"""MORF's shipped weights (walk, steer, climb and ``combined.json``): ``locoadapt/weights``,
+where they were before robots were a registry (``make weights`` writes them)."""
+
 MORF_DIL = DILConfig(delay_steps=_c.system_delay_ticks, error_reduction="mean", error_gain=1.0)
 """The DIL on MORF: the paper's gains and beta = 0.02.
 
@@ -48,6 +52,18 @@ CALIBRATIONS: tuple[Calibration, ...] = (
 the servos' response, :data:`constants.system_delay_ticks`), the servo figures (the
 datasheet), the mass (the robot's)."""
 
+def link_inertia_kgm2() -> dict[str, float]:
+    """Per joint type, the inertia (kg m^2) of the links the joint moves, about its axis:
+    point masses at the middle of each link of the *stretched* leg, an upper bound (in the
+    standing pose the tibia hangs down). TC: the whole leg (about 0.0042 kg m^2); CF: femur
+    + tibia (about 0.0024); FT: the tibia (about 0.0005)."""
+    lc, lf, lt = _c.coxa_length_m, _c.femur_length_m, _c.tibia_length_m
+    mc, mf, mt = _c.coxa_mass_kg, _c.femur_mass_kg, _c.tibia_mass_kg
+    return {"tc": mc * (lc / 2) ** 2 + mf * (lc + lf / 2) ** 2 + mt * (lc + lf + lt / 2) ** 2,
+            "cf": mf * (lf / 2) ** 2 + mt * (lf + lt / 2) ** 2,
+            "ft": mt * (lt / 2) ** 2}
+
+
 MORF = RobotSpec(
     name="morf",
     mjcf_path=MJCF_PATH,
@@ -82,7 +98,10 @@ MORF = RobotSpec(
     ),
     dil=MORF_DIL,
     calibrations=CALIBRATIONS,
+    link_inertia_kgm2=link_inertia_kgm2(),
+    weights_dir=WEIGHTS_DIR,
+    description="MORF hexapod (Thor et al. 2018): 0.42 m, 4.2 kg, 18 XM430 servos, tripod gait",
 )
 """MORF as one object: pass it to tasks, the simulation and the controller factory."""
 
-__all__ = ["CALIBRATIONS", "MJCF_PATH", "MORF", "MORF_DIL"]
+__all__ = ["CALIBRATIONS", "MJCF_PATH", "MORF", "MORF_DIL", "WEIGHTS_DIR"]

@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from locoadapt.robots.servos import XM430_W350 as _servo
+
 # --- names -----------------------------------------------------------------------
 LEGS: tuple[str, ...] = ("lf", "lm", "lh", "rf", "rm", "rh")
 """Leg names: left/right x front/middle/hind, in the authors' order 0..5."""
@@ -121,24 +123,25 @@ STANDING_POSE = np.tile([STANDING_POSE_RAD[j] for j in JOINTS], N_LEGS)
 """(18,) standing joint targets, leg-major."""
 
 # --- Dynamixel XM430-W350 at 12 V (FACTS.md section 2): the datasheet figures ---------
-supply_voltage_v = 12.0
-stall_torque_nm = 4.1
-"""Datasheet stall torque at 12 V (output shaft)."""
-no_load_speed_radps = 4.8
-"""Datasheet no-load speed at 12 V (46 rpm)."""
-stall_current_a = 2.3
-"""Datasheet stall current at 12 V."""
-standby_current_a = 0.04
-"""Current of an idle servo (its electronics), drawn whatever the motor does."""
-full_pwm_error_rad = 0.22
-"""Position error at which the built-in P controller saturates the PWM (estimate)."""
-armature_kgm2 = 0.045
-"""Rotor inertia reflected to the output (MuJoCo joint armature)."""
-frictionloss_nm = 0.03
-"""Coulomb friction of the gear train at the output (MuJoCo joint frictionloss)."""
+# written once in locoadapt.robots.servos (the quadruped uses the same servo)
+supply_voltage_v = _servo.supply_voltage_v
+stall_torque_nm = _servo.stall_torque_nm
+"""Datasheet stall torque at 12 V (output shaft), 4.1 N m."""
+no_load_speed_radps = _servo.no_load_speed_radps
+"""Datasheet no-load speed at 12 V (46 rpm), 4.8 rad/s."""
+stall_current_a = _servo.stall_current_a
+"""Datasheet stall current at 12 V, 2.3 A."""
+standby_current_a = _servo.standby_current_a
+"""Current of an idle servo (its electronics), drawn whatever the motor does, 0.04 A."""
+full_pwm_error_rad = _servo.full_pwm_error_rad
+"""Position error at which the built-in P controller saturates the PWM (estimate), 0.22 rad."""
+armature_kgm2 = _servo.armature_kgm2
+"""Rotor inertia reflected to the output (MuJoCo joint armature), 0.045 kg m^2."""
+frictionloss_nm = _servo.frictionloss_nm
+"""Coulomb friction of the gear train at the output (MuJoCo joint frictionloss), 0.03 N m."""
 
 # --- the servo's DC-motor model (output side of the gear train) ------------------------
-# The ONE model of the servo: the MuJoCo actuator (robots/morf/generate.py) and the
+# The ONE model of the servo: the MuJoCo actuator (robots/legged_mjcf.py) and the
 # electrical power (locoadapt.metrics.electrical_power) are both derived from these three
 # constants and the supply voltage, through robots.spec.ServoSpec.
 winding_resistance_ohm = supply_voltage_v / stall_current_a
