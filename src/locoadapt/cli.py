@@ -544,6 +544,17 @@ def build_parser() -> argparse.ArgumentParser:
     sb.add_argument("--seconds", type=_positive_float, default=120.0)
     sb.add_argument("--seed", type=_non_negative_int, default=0)
     sb.add_argument("--threads", type=_non_negative_int, default=0)
+    sm = st_sub.add_parser("modules", help="a module switched on and off while the robot "
+                           "runs: the other module's heading error and speed")
+    sm.add_argument("--out", type=Path, default=Path("runs/modules"))
+    sm.add_argument("--trials", type=_positive_int, default=10)
+    sm.add_argument("--seconds", type=_positive_float, default=14.0)
+    sm.add_argument("--switch-s", type=_positive_float, default=6.0,
+                    help="when the module is switched (simulated s)")
+    sm.add_argument("--seed", type=_non_negative_int, default=0)
+    sm.add_argument("--threads", type=_non_negative_int, default=0)
+    sm.add_argument("--weights", type=_input_spec, default=None)
+    _add_robot(sm)
     return p
 
 
@@ -1729,8 +1740,26 @@ def _study_robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_modules(args: argparse.Namespace) -> int:
+    from locoadapt.experiments import module_switch as ms
+    from locoadapt.tasks import get_module
+
+    out = _out_dir(args.out)
+    cfg = ms.ModuleSwitchConfig(trials=args.trials, seconds=args.seconds,
+                                switch_s=args.switch_s, seed=args.seed, threads=args.threads,
+                                robot=args.robot)
+    weights = _weights(args.weights, modules=(get_module(cfg.kept), get_module(cfg.switched)),
+                       robot=_robot(args))
+    with _locked(out):
+        result = ms.run(cfg, weights)
+        ms.write(out, result)
+    print(ms.render(result))
+    print(f"outputs in {out}")
+    return 0
+
+
 _STUDIES = {"rise": _study_rise, "learning": _study_learning, "course": _study_course,
-            "combine": _study_combine, "robots": _study_robots}
+            "combine": _study_combine, "robots": _study_robots, "modules": _study_modules}
 """``locoadapt study NAME``: the future-work studies (issue 18)."""
 
 

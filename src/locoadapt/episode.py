@@ -38,7 +38,7 @@ from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.randomize import VariationDraw
 from locoadapt.sim.sensors import Observation
 from locoadapt.tasks.base import Episode, Task
-from locoadapt.tasks.modules import PathwaySet, SubBehaviour, registered_modules
+from locoadapt.tasks.modules import ModuleSwitch, PathwaySet, SubBehaviour, registered_modules
 
 OBSERVATION_FIELDS = tuple(f.name for f in fields(Observation))
 
@@ -206,6 +206,7 @@ def run_episode(
     channels: Sequence[str] | Mapping[str, Channel | None] | None = None,
     callbacks: Sequence[Callback] = (),
     common_draws: bool = False,
+    module_switches: Sequence[ModuleSwitch] = (),
 ) -> EpisodeResult:
     """Run one episode of ``task`` in every simulation of ``sim`` (see the module docstring).
 
@@ -227,11 +228,16 @@ def run_episode(
             that returns True stops the episode.
         common_draws: every simulation gets the same episode draw (e.g. one steering
             target for all rollouts of a PI^BB iteration, see :meth:`Task.start`).
+        module_switches: modules switched on or off while the robot runs, each before the
+            first tick at or after its time
+            (:meth:`~locoadapt.tasks.modules.PathwaySet.switch`); a module switched on must
+            be one of ``modules``.
     """
     n = sim.n_sims
     n_ticks = task.n_ticks if n_ticks is None else int(n_ticks)
     modules = registered_modules() if modules is None else tuple(modules)
     pathways = PathwaySet(n, task.robot, modules, task.uses_modules)
+    pending = sorted(module_switches, key=lambda s: s.time_s)
     episode = task.start(n, rng, common=common_draws)
     draw = None if task.variation.is_none else task.variation.draw(n, task.robot.n_joints, rng)
     sim.set_variation(draw)
@@ -247,6 +253,9 @@ def run_episode(
         if stop:
             break
         task.before_tick(episode, sim, obs)
+        while pending and pending[0].time_s <= sim.time_s + 1e-9:
+            switch = pending.pop(0)
+            pathways.switch(switch.module, switch.on)
         seen = task.noise.corrupt(obs, rng)
         desired = task.desired_heading(episode, sim.time_s, obs)
         signals = pathways(seen, desired)

@@ -85,6 +85,15 @@ def unregister_module(name: str) -> None:
     _REGISTRY.pop(name)
 
 
+@dataclass(frozen=True)
+class ModuleSwitch:
+    """At ``time_s`` (simulated), switch the module ``module`` on (``on``) or off."""
+
+    time_s: float
+    module: str
+    on: bool
+
+
 @contextmanager
 def registered(module: SubBehaviour) -> Iterator[SubBehaviour]:
     """Register ``module`` for the duration of a ``with`` block."""
@@ -120,6 +129,9 @@ class PathwaySet:
 
     ``modules`` are the controller's modules in weight order; only those in ``active``
     compute signals, the others stay zero. Calling it returns S, ``(n, len(modules), L)``.
+    :meth:`switch` adds or removes a module while the robot runs (the authors' claim that
+    modules can be switched on and off at run time): its signal starts from a fresh
+    pathway, or drops to zero; the other modules' pathways keep their state.
     """
 
     def __init__(self, n_sims: int, robot: RobotSpec, modules: Sequence[SubBehaviour],
@@ -129,9 +141,33 @@ class PathwaySet:
         if missing:
             raise ValueError(f"active modules {missing} are not among the controller's {names}")
         self.modules = tuple(modules)
+        self._n_sims, self._robot = n_sims, robot
         self._active = [(names.index(m.name), m.pathway(n_sims),
                          np.asarray(m.legs(robot), dtype=float)) for m in active]
         self._out = np.zeros((n_sims, len(modules), robot.n_legs))
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        """Names of the modules that compute signals now, in weight order."""
+        return tuple(self.modules[i].name for i, _, _ in sorted(self._active,
+                                                               key=lambda a: a[0]))
+
+    def switch(self, name: str, on: bool) -> None:
+        """Switch the module ``name`` (one of the controller's) on (a fresh pathway) or off
+        (its signal zero from now on); a no-op if it already is."""
+        names = [m.name for m in self.modules]
+        if name not in names:
+            raise ValueError(f"module {name!r} is not among the controller's {names}")
+        index = names.index(name)
+        if (name in self.active) == on:
+            return
+        if on:
+            module = self.modules[index]
+            self._active.append((index, module.pathway(self._n_sims),
+                                 np.asarray(module.legs(self._robot), dtype=float)))
+        else:
+            self._active = [a for a in self._active if a[0] != index]
+            self._out[:, index] = 0.0
 
     def __call__(self, obs: Observation, desired_heading: np.ndarray) -> np.ndarray:
         out = self._out
