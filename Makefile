@@ -57,11 +57,15 @@ bench: $(STAMP)
 
 # Relearn the shipped weights with the paper's protocol (33 min on 2 idle cores at 1/960 s:
 # walk 5.5, steer 10.9, climb 16.7 min, measured by `reproduce --learn`).
+# `make weights ROBOT=quadruped`: another registered robot's (runs/weights-quadruped).
+ROBOT ?= morf
+WEIGHTS_RUNS := runs/weights$(if $(filter-out morf,$(ROBOT)),-$(ROBOT))
+
 weights: $(STAMP)
-	$(VENV)/bin/locoadapt learn walk --out runs/weights/walk
-	$(VENV)/bin/locoadapt learn steer --base runs/weights/walk --out runs/weights/steer
-	$(VENV)/bin/locoadapt learn climb --base runs/weights/walk --out runs/weights/climb
-	$(PY) -m locoadapt.experiments.ship runs/weights
+	$(VENV)/bin/locoadapt learn walk --robot $(ROBOT) --out $(WEIGHTS_RUNS)/walk
+	$(VENV)/bin/locoadapt learn steer --robot $(ROBOT) --base $(WEIGHTS_RUNS)/walk --out $(WEIGHTS_RUNS)/steer
+	$(VENV)/bin/locoadapt learn climb --robot $(ROBOT) --base $(WEIGHTS_RUNS)/walk --out $(WEIGHTS_RUNS)/climb
+	$(PY) -m locoadapt.experiments.ship $(WEIGHTS_RUNS) $(ROBOT)
 
 reproduce: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/locoadapt reproduce --out runs/reproduce

@@ -75,3 +75,16 @@ def test_no_private_simulation_state_outside_sim():
             if (owner == "sim" or node.attr in private) and owner not in ("self", "cls"):
                 found.append(f"{path.relative_to(SRC)}:{node.lineno} {owner}.{node.attr}")
     assert not found, found
+
+
+ROBOT_FOLDERS = ("robots/morf", "robots/quadruped")
+
+
+@pytest.mark.parametrize("path", [p for p in _modules() if not any(
+    p.is_relative_to(SRC / f) for f in ROBOT_FOLDERS)], ids=lambda p: p.relative_to(SRC).as_posix())
+def test_no_robot_constants_outside_the_robot_folders(path):
+    """Outside its own folder no module imports a robot's package or constants: robots are
+    asked for by name from the registry (``locoadapt.robots.get_robot``)."""
+    bad = {n for n in _imports(path) if n.startswith(("locoadapt.robots.morf",
+                                                      "locoadapt.robots.quadruped"))}
+    assert not bad, f"{path.relative_to(SRC)} imports {sorted(bad)}"

@@ -338,12 +338,15 @@ def _make_recipe(target: str) -> list[list[str]]:
     """The command lines of a Makefile target's recipe, with the venv's paths as the
     Makefile defines them and leading ``VAR=value`` assignments dropped."""
     text = (ROOT / "Makefile").read_text()
+    # the variables a recipe uses, at their defaults (MORF's weights in runs/weights)
+    assert "\nROBOT ?= morf\n" in text and "WEIGHTS_RUNS := runs/weights$(if" in text
     m = re.search(rf"^{re.escape(target)}:[^\n]*\n((?:\t[^\n]*\n)+)", text, re.M)
     assert m, f"Makefile has no recipe for {target}"
     lines = []
     for raw in m.group(1).splitlines():
         line = (raw.strip().replace("$(VENV)/bin/locoadapt", "locoadapt")
-                .replace("$(VENV)/bin/python", "python").replace("$(PY)", "python"))
+                .replace("$(VENV)/bin/python", "python").replace("$(PY)", "python")
+                .replace("$(WEIGHTS_RUNS)", "runs/weights").replace("$(ROBOT)", "morf"))
         tokens = shlex.split(line)
         while tokens and re.match(r"^\w+=", tokens[0]):
             tokens = tokens[1:]
@@ -366,7 +369,7 @@ def _run_make(target: str, cwd: Path) -> None:
             # into the test's folder: the recipe's ship replaces the package's weights
             from locoadapt.experiments.ship import ship
 
-            combined = ship(Path(tokens[3]), dest=cwd / "shipped")
+            combined = ship(Path(tokens[3]), dest=cwd / "shipped", robot=tokens[4])
             assert combined.exists(), "make weights: ship wrote no combined.json"
         else:
             raise AssertionError(f"make {target}: a recipe line this test cannot run: "

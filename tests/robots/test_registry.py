@@ -57,8 +57,9 @@ def test_weights_name_their_robot(tmp_path):
     quad = get_robot("quadruped")
     path = WeightSet.zeros(robot=quad).save(tmp_path / "w.json")
     assert load_weights(path).robot is quad                 # the file names its robot
-    with pytest.raises(UserError,
-                       match=r"w.json: field 'robot': expected \"morf\", got 'quadruped'"):
+    with pytest.raises(UserError, match=r"w.json: field 'robot': expected \"morf\" \(these "
+                                        r"weights are the quadruped's: pass --robot "
+                                        r"quadruped\), got 'quadruped'"):
         load_weights(path, "morf")
     d = json.loads(path.read_text())
     d["robot"] = "hexbot"

@@ -1,9 +1,10 @@
-"""Copy learned weights into the package (``src/locoadapt/weights``).
+"""Copy learned weights into the package (the robot's shipped weights folder: MORF's is
+``src/locoadapt/weights``, another robot's is ``weights/`` in its robot folder).
 
-``make weights`` learns walk, steer and climb with the paper's protocol (5 runs x 100
-iterations x 8 rollouts, seed 0) and then runs ``python -m locoadapt.experiments.ship
-runs/weights``, which copies each task's ``weights.json``, ``config.json`` and
-``progress.csv`` next to the package and merges ``combined.json`` (base from walk, modules
+``make weights [ROBOT=NAME]`` learns walk, steer and climb with the paper's protocol (5 runs
+x 100 iterations x 8 rollouts, seed 0) and then runs ``python -m locoadapt.experiments.ship
+runs/weights [ROBOT]``, which copies each task's ``weights.json``, ``config.json`` and
+``progress.csv`` into that folder and merges ``combined.json`` (base from walk, modules
 from steer and climb) -- the file ``demo``, ``course`` and the tests use.
 """
 
@@ -14,30 +15,37 @@ import sys
 from pathlib import Path
 
 from locoadapt.learn.weights import load_weights, merge_learned, shipped_weights_dir
+from locoadapt.robots import DEFAULT_ROBOT, resolve_robot
+from locoadapt.robots.spec import RobotSpec
 from locoadapt.tasks import learning_order
 
 
-def ship(run_root: Path, dest: Path | None = None) -> Path:
+def ship(run_root: Path, dest: Path | None = None,
+         robot: RobotSpec | str | None = None) -> Path:
     """Copy the learned weights, configs and progress logs of ``run_root/TASK`` for every
-    task of :func:`~locoadapt.tasks.learning_order` (walk, steer, climb) into the package and
-    merge ``combined.json`` (the base from the first, each module from its task); returns
-    its path."""
-    dest = dest or shipped_weights_dir()
+    task of :func:`~locoadapt.tasks.learning_order` (walk, steer, climb) into ``robot``'s
+    shipped weights folder (None: the default robot's) and merge ``combined.json`` (the
+    base from the first, each module from its task); returns its path."""
+    robot = resolve_robot(robot)
+    dest = dest or shipped_weights_dir(robot)
     dest.mkdir(parents=True, exist_ok=True)
-    order = learning_order()
+    order = learning_order(robot)
     for task in order:
         src = run_root / task.name
         for name, target in (("weights.json", f"{task.name}.json"),
                              ("config.json", f"{task.name}_config.json"),
                              ("progress.csv", f"{task.name}_progress.csv")):
             shutil.copyfile(src / name, dest / target)
-    learned = [load_weights(dest / f"{t.name}.json") for t in order]
+    learned = [load_weights(dest / f"{t.name}.json", robot) for t in order]
     combined = merge_learned(learned[0], [(t.learns, ws) for t, ws in
                                           zip(order[1:], learned[1:], strict=True)])
+    flag = "" if robot.name == DEFAULT_ROBOT else f" ROBOT={robot.name}"
     combined.meta = {**combined.meta, "task": "combined",
-                     "created_by": "make weights (locoadapt learn walk/steer/climb, seed 0)"}
+                     "created_by": f"make weights{flag} (locoadapt learn walk/steer/climb, "
+                                   "seed 0)"}
     return combined.save(dest / "combined.json")
 
 
 if __name__ == "__main__":
-    print(ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/weights")))
+    print(ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/weights"),
+               robot=sys.argv[2] if len(sys.argv) > 2 else None))

@@ -154,6 +154,9 @@ def read_weights(d: dict[str, Any], source: str,
             r.fail("robot", f"a registered robot ({', '.join(robot_names())})", d["robot"])
         robot = get_robot(d["robot"])
     robot = resolve_robot(robot)
+    if d["robot"] != robot.name and isinstance(d["robot"], str) and d["robot"] in robot_names():
+        r.fail("robot", f'"{robot.name}" (these weights are the {d["robot"]}\'s: pass --robot '
+               f'{d["robot"]})', d["robot"])
     r.constant(d["robot"], "robot", robot.name)
     if "joint_types" in d and d["joint_types"] != list(robot.joint_types):
         r.fail("joint_types", f"{list(robot.joint_types)}", d["joint_types"])
@@ -203,9 +206,10 @@ def shipped_weights_dir(robot: RobotSpec | str | None = None) -> Path:
     """Folder of the weights shipped for ``robot`` (None: the default robot), in its robot
     folder; :class:`UserError` if it ships none."""
     spec = resolve_robot(robot)
-    if spec.weights_dir is None:
-        raise UserError(f"robot {spec.name!r} ships no weights: learn them with locoadapt "
-                        f"learn walk --robot {spec.name}, or pass --weights")
+    if spec.weights_dir is None or not (spec.weights_dir / "combined.json").is_file():
+        raise UserError(f"robot {spec.name!r} ships no weights: learn them (make weights "
+                        f"ROBOT={spec.name}, or locoadapt learn walk --robot {spec.name}) and "
+                        "pass --weights")
     return spec.weights_dir
 
 
