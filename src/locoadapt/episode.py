@@ -61,6 +61,11 @@ class Plant(Protocol):
 
     def set_variation(self, draw: Any) -> None: ...
 
+    def set_motor_performance(self, performance: np.ndarray | float) -> None:
+        """Scale the servos' speed (1 nominal, 0.7 = 30% slower; the course's slow zone).
+        A plant whose motors cannot be changed ignores it."""
+        ...
+
     def reset(self, rng: np.random.Generator | None = None, joint_noise_rad: float = 0.0,
               joint_pos: np.ndarray | None = None, start_offset: Any = None) -> Observation: ...
 

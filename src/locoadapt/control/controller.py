@@ -106,6 +106,18 @@ class LocomotionController:
         """(n_sims,) current nominal CPG frequency (Hz), phi * f_control / (2 pi)."""
         return phi_to_hz(self.cpg.phi, self.config.control_rate_hz)
 
+    def set_frequency_hz(self, frequency_hz: np.ndarray | float, reset_dil: bool = False
+                         ) -> None:
+        """Give every simulation its own CPG frequency (Hz, (n_sims,) or a scalar), e.g.
+        the matched controller's per-trial frequency. ``reset_dil``: the DIL restarts from
+        it too (its phi_0); otherwise the DIL keeps its own state (a fixed controller that
+        only observes the error)."""
+        phi = hz_to_phi(np.broadcast_to(np.asarray(frequency_hz, dtype=float),
+                                        (self.n_sims,)), self.config.control_rate_hz)
+        self.cpg.phi = phi
+        if reset_dil and self.dil is not None:
+            self.dil.reset(phi0=self.cpg.phi)
+
     @property
     def filtered_error(self) -> np.ndarray:
         """(n_sims,) the DIL's low-pass filtered tracking error (0 without a DIL)."""

@@ -17,12 +17,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
-from locoadapt.control.cpg import hz_to_phi
 from locoadapt.control.dil import DILConfig
-from locoadapt.episode import make_controller, run_episode
 from locoadapt.learn.weights import WeightSet, load_shipped
-from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.sim.simulation import SimulationConfig
 from locoadapt.tasks import get_task
 
 
@@ -34,15 +33,13 @@ def straight_run(weights: WeightSet, frequencies_hz, seconds: float, adapt: bool
     task = replace(get_task("walk", weights.robot), duration_s=seconds)
     f = np.asarray(frequencies_hz, dtype=float)
     n = f.size
-    sim = BatchSimulation(task.build_model(), n, task.robot, SimulationConfig(n_threads=threads))
-    ctrl = make_controller(task.robot, n, weights.base, [],
-                           ControllerConfig(frequency_hz=float(f[0]), adapt_frequency=adapt,
-                                            observe_error=True, dil=dil_config))
-    ctrl.cpg.phi = hz_to_phi(f, task.control_rate_hz)
-    if ctrl.dil is not None:
-        ctrl.dil.reset(phi0=ctrl.cpg.phi)
-    res = run_episode(task, sim, ctrl, np.random.default_rng(0), modules=(),
-                      channels=("filtered_error", "frequency_hz", "body_pos"))
+    experiment = assemble(task, n, (weights.base, []),
+                          ControllerConfig(frequency_hz=float(f[0]), adapt_frequency=adapt,
+                                           observe_error=True, dil=dil_config),
+                          modules=(), sim=SimulationConfig(n_threads=threads),
+                          frequencies_hz=f, reset_dil=True)
+    res = experiment.run(np.random.default_rng(0),
+                         channels=("filtered_error", "frequency_hz", "body_pos"))
     rec = res.recording
     return {"error": rec["filtered_error"], "frequency_hz": rec["frequency_hz"],
             "x": rec["body_pos"][..., 0]}

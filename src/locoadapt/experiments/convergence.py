@@ -39,17 +39,17 @@ from typing import Any
 
 import numpy as np
 
-from locoadapt.episode import make_controller, run_episode
+from locoadapt.assembly import assemble
 from locoadapt.experiments.course import ControllerSpec
 from locoadapt.io import atomic_files, deferred_interrupts, save_json_atomic, write_text_atomic
 from locoadapt.learn.rollout import score
 from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
-from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.sim.simulation import SimulationConfig
 from locoadapt.sim.solver import CONES as _SOLVER_CONES
 from locoadapt.sim.solver import SOLVERS as _SOLVER_NAMES
 from locoadapt.sim.solver import with_solver_options
-from locoadapt.tasks import get_task, registered_modules
+from locoadapt.tasks import get_task
 
 FIGURES: tuple[str, ...] = (
     "distance", "speed_mps", "tracking_error_delayed", "tracking_error", "roll", "tilt",
@@ -203,13 +203,11 @@ def walk_figures(weights: WeightSet, controller: ControllerSpec, timestep_s: flo
     robot = weights.robot
     task = replace(get_task("walk", robot), duration_s=float(seconds), variation=variation)
     model = task.build_model()
-    sim = BatchSimulation(model if options is None else options(model), n, robot,
-                          SimulationConfig(n_threads=threads, physics_timestep_s=timestep_s))
-    modules = registered_modules()
-    ctrl = make_controller(robot, n, weights.base, weights.module_stack(modules, ()),
-                           controller.config(robot))
+    experiment = assemble(task, n, weights, controller.config(robot), enabled=(),
+                          model=model if options is None else options(model),
+                          sim=SimulationConfig(n_threads=threads, physics_timestep_s=timestep_s))
     rng = np.random.default_rng(np.random.SeedSequence([seed, 16]))
-    res = score(task, run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=0.02))
+    res = score(task, experiment.run(rng, init_noise_rad=0.02))
     out = {k: np.asarray(v, float) for k, v in res.metrics.items()}
     out["distance"] = np.where(res.unstable, np.nan, np.asarray(res.terms["distance"], float))
     w = res.episode.recording.window(task.metrics_start_tick)

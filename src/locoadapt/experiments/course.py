@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.assembly import assemble
 from locoadapt.control.afo import AFOConfig, AFOController
 from locoadapt.control.controller import ControllerConfig
-from locoadapt.control.cpg import hz_to_phi
-from locoadapt.episode import EpisodeResult, make_controller, run_episode
+from locoadapt.episode import EpisodeResult, make_controller
 from locoadapt.io import atomic_path, atomic_writer, deferred_interrupts, save_json_atomic
 from locoadapt.learn.weights import WeightSet
 from locoadapt.replay.recording import MODULE_OUTPUT_CHANNEL, PoseRecorder
@@ -30,7 +30,6 @@ from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
 from locoadapt.sim.sensors import SensorNoise
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
-from locoadapt.tasks import registered_modules
 from locoadapt.tasks.course import (
     SETTLED_STRAIGHT,
     STEPS,
@@ -231,16 +230,11 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
     task = course_task(layout, robot, cfg)
     n = cfg.trials
     model = task.build_model() if build_model is None else build_model(task)
-    sim = BatchSimulation(model, n, robot, SimulationConfig(
-        n_threads=cfg.threads, physics_timestep_s=cfg.physics_timestep_s))
-    modules = registered_modules()
-    ctrl = cfg.controller.make(robot, n, weights.base, weights.module_stack(modules, modules))
-    if cfg.controller.trial_frequencies_hz:     # the matched controller: a phi per trial
-        if len(cfg.controller.trial_frequencies_hz) != n:
-            raise ValueError(f"{len(cfg.controller.trial_frequencies_hz)} per-trial "
-                             f"frequencies for {n} trials")
-        ctrl.cpg.phi = hz_to_phi(np.asarray(cfg.controller.trial_frequencies_hz),
-                                 robot.control_rate_hz)
+    experiment = assemble(                      # the matched controller: a phi per trial
+        task, n, weights, cfg.controller.make, model=model,
+        sim=SimulationConfig(n_threads=cfg.threads, physics_timestep_s=cfg.physics_timestep_s),
+        frequencies_hz=cfg.controller.trial_frequencies_hz or None)
+    ctrl = experiment.controller
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 11]))
     label = cfg.controller.label
     with Progress(TextColumn(f"[bold]course {label}"), BarColumn(),
@@ -254,8 +248,8 @@ def run_course(cfg: CourseConfig, weights: WeightSet, layout: CourseLayout | Non
                     f"t={sim.time_s:5.0f}s f={np.mean(ctrl.frequency_hz):.2f}Hz"))
 
         poses = PoseRecorder()
-        result = run_episode(task, sim, ctrl, rng, modules=modules, channels=COURSE_CHANNELS,
-                             callbacks=(show, poses, *callbacks))
+        result = experiment.run(rng, channels=COURSE_CHANNELS,
+                                callbacks=(show, poses, *callbacks))
         bar.update(job, completed=task.n_ticks)
     run = CourseRun(cfg, layout, result, poses=poses)
     run.trial_metrics = trial_metrics(run, robot)

@@ -14,15 +14,15 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
-from locoadapt.episode import make_controller, run_episode
 from locoadapt.io import atomic_files, deferred_interrupts, save_json_atomic
 from locoadapt.learn.rollout import RolloutResult, score
 from locoadapt.learn.weights import WeightSet
 from locoadapt.replay.recording import PoseRecorder
 from locoadapt.sim.randomize import DEFAULT_VARIATION, Variation
-from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
-from locoadapt.tasks import SubBehaviour, Task, get_task, registered_modules
+from locoadapt.sim.simulation import SimulationConfig
+from locoadapt.tasks import SubBehaviour, Task, get_task
 
 INIT_NOISE_RAD = 0.02
 """Seeded initial joint perturbation of evaluation rollouts (rad): the simulation is
@@ -55,16 +55,12 @@ def rollouts(task: Task, weights: WeightSet, n: int, seed: int,
     """``n`` seeded rollouts of ``task`` with the ``enabled`` modules (the others zero), in
     ``model`` (default the task's compiled scene), at ``physics_timestep_s`` (None: the
     robot's); ``poses`` records their 30 Hz poses for the replay (None: not recorded)."""
-    model = task.build_model() if model is None else model
-    sim = BatchSimulation(model, n, task.robot, SimulationConfig(
-        n_threads=threads, physics_timestep_s=physics_timestep_s))
-    modules = registered_modules()
-    ctrl = make_controller(task.robot, n, weights.base,
-                           weights.module_stack(modules, enabled),
-                           ControllerConfig(frequency_hz=frequency_hz))
+    experiment = assemble(task, n, weights, ControllerConfig(frequency_hz=frequency_hz),
+                          enabled=enabled, model=model, sim=SimulationConfig(
+                              n_threads=threads, physics_timestep_s=physics_timestep_s))
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
-    result = run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=INIT_NOISE_RAD,
-                         callbacks=() if poses is None else (poses,))
+    result = experiment.run(rng, init_noise_rad=INIT_NOISE_RAD,
+                            callbacks=() if poses is None else (poses,))
     return score(task, result)
 
 

@@ -27,14 +27,14 @@ from typing import Any
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
-from locoadapt.episode import make_controller, run_episode
 from locoadapt.errors import UserError
 from locoadapt.io import save_figure, save_json_atomic, write_text_atomic
 from locoadapt.learn.rollout import score
 from locoadapt.learn.weights import WeightSet, load_shipped
 from locoadapt.robots import resolve_robot
-from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
+from locoadapt.sim.simulation import SimulationConfig
 from locoadapt.tasks import get_task, registered_modules
 from locoadapt.tasks.climb import plate_box
 from locoadapt.tasks.modules import ModuleSwitch
@@ -97,13 +97,10 @@ def run_condition(cfg: ModuleSwitchConfig, weights: WeightSet, on: tuple[str, ..
     robot = weights.robot
     task = replace(get_task(cfg.kept, robot), boxes=(plate_box(),), duration_s=cfg.seconds,
                    uses_modules=tuple(by_name[n] for n in on))
-    sim = BatchSimulation(task.build_model(), cfg.trials, robot,
-                          SimulationConfig(n_threads=cfg.threads))
-    ctrl = make_controller(robot, cfg.trials, weights.base,
-                           weights.module_stack(modules, modules), ControllerConfig())
+    experiment = assemble(task, cfg.trials, weights, ControllerConfig(),
+                          sim=SimulationConfig(n_threads=cfg.threads))
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 19]))
-    result = run_episode(task, sim, ctrl, rng, modules=modules, init_noise_rad=INIT_NOISE_RAD,
-                         module_switches=switches)
+    result = experiment.run(rng, init_noise_rad=INIT_NOISE_RAD, module_switches=switches)
     scored = score(task, result)
     rec = result.recording
     w = rec.window(task.metrics_start_tick)

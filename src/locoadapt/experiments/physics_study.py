@@ -67,13 +67,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from locoadapt.assembly import assemble  # noqa: E402
+
 # =====================================================================================
 # ADAPTERS: the ONLY place that touches locoadapt's internal API.
 # Everything below this block uses plain MuJoCo / numpy and these functions.
 # =====================================================================================
 from locoadapt.control.controller import ControllerConfig  # noqa: E402
-from locoadapt.control.cpg import hz_to_phi  # noqa: E402
-from locoadapt.episode import make_controller, run_episode  # noqa: E402
 from locoadapt.io import (  # noqa: E402
     deferred_interrupts,
     load_json,
@@ -176,12 +176,11 @@ def api_rollouts(sim: Any, task_name: str, weights: Any, seed: tuple[int, ...], 
     f0 = float(f.mean())
     cfg = ControllerConfig(frequency_hz=f0, adapt_frequency=dil,
                            dil=MORF_DIL) if dil else ControllerConfig(frequency_hz=f0)
-    ctrl = make_controller(MORF, n, weights.base, weights.module_stack(order, enabled), cfg)
-    if f.ndim:
-        ctrl.cpg.phi = hz_to_phi(np.broadcast_to(f, (n,)), cfg.control_rate_hz)
+    experiment = assemble(task, n, weights, cfg, enabled=enabled, modules=order, plant=sim,
+                          frequencies_hz=np.broadcast_to(f, (n,)) if f.ndim else None)
     rng = np.random.default_rng(np.random.SeedSequence(list(seed)))
-    ep = run_episode(task, sim, ctrl, rng, modules=order, init_noise_rad=init_noise_rad,
-                     channels=None if record_all else _FIDELITY_CHANNELS)
+    ep = experiment.run(rng, init_noise_rad=init_noise_rad,
+                        channels=None if record_all else _FIDELITY_CHANNELS)
     w = ep.recording.window(start_tick)
     terms = task.reward_terms(w, ep.episode)
     unstable = np.asarray(ep.unstable, bool)

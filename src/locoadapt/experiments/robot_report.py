@@ -13,7 +13,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from locoadapt.episode import run_episode
+from locoadapt.assembly import assemble
+from locoadapt.learn.weights import WeightSet
 from locoadapt.robots import get_robot, resolve_robot
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.scene import build_model
@@ -79,11 +80,12 @@ def tripod_tracking_error_rad(frequency_hz: float, seconds: float = 4.0) -> floa
     (:func:`locoadapt.metrics.joint_tracking_error`, rad) of the hand-made tripod pattern
     at ``frequency_hz``, walking on flat ground (released at 0.2 s)."""
     task = get_task("walk", MORF)
-    sim = BatchSimulation(task.build_model(), 1, MORF,
-                          SimulationConfig(release_time_s=0.2, n_threads=1))
-    res = run_episode(task, sim, TripodController(MORF, 1, frequency_hz),
-                      np.random.default_rng(0), n_ticks=int(seconds * MORF.control_rate_hz),
-                      channels=())
+    experiment = assemble(task, 1, WeightSet.zeros(robot=MORF),
+                          lambda robot, n, base, modules: TripodController(robot, n,
+                                                                           frequency_hz),
+                          sim=SimulationConfig(release_time_s=0.2, n_threads=1))
+    res = experiment.run(np.random.default_rng(0),
+                         n_ticks=int(seconds * MORF.control_rate_hz), channels=())
     return float(np.mean(res.recording["tracking_error"][0, 61:]))
 
 

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from locoadapt.episode import make_controller, run_episode
+from locoadapt.assembly import assemble
 from locoadapt.errors import UserError
 from locoadapt.experiments.course import ControllerSpec
 from locoadapt.hardware.safety import (
@@ -48,7 +48,7 @@ from locoadapt.hardware.safety import (
 from locoadapt.io import atomic_writer
 from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
-from locoadapt.tasks import get_task, registered_modules
+from locoadapt.tasks import get_task
 
 BACKENDS = ("sim", "servo-model", "dynamixel")
 START_POSES: dict[str, np.ndarray | None] = {
@@ -211,9 +211,6 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
 
     robot = weights.robot
     task = replace(get_task("walk", robot), duration_s=cfg.seconds)
-    modules = registered_modules()
-    ctrl = make_controller(robot, 1, weights.base, weights.module_stack(modules, modules),
-                           cfg.controller.config(robot))
     rows: list[list[Any]] = []
     pose_file = None
     if cfg.body_pose_file is not None:
@@ -268,12 +265,13 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
 
         callbacks = (tick,)
 
+    experiment = assemble(task, 1, weights, cfg.controller.config(robot), plant=plant)
+    ctrl = experiment.controller
     fault: HardwareFault | None = None
     try:
         try:
-            result = run_episode(task, plant, ctrl, np.random.default_rng(0),
-                                 modules=modules, init_noise_rad=0.0,
-                                 channels=("body_pos", "frequency_hz"), callbacks=callbacks)
+            result = experiment.run(np.random.default_rng(0), init_noise_rad=0.0,
+                                    channels=("body_pos", "frequency_hz"), callbacks=callbacks)
         except HardwareFault as err:
             fault, result = err, None
         except KeyboardInterrupt:   # Ctrl-C, SIGTERM, SIGHUP: sit down first; another

@@ -18,13 +18,13 @@ from dataclasses import replace
 import numpy as np
 
 from locoadapt import metrics as M
-from locoadapt.episode import make_controller, run_episode
+from locoadapt.assembly import assemble
 from locoadapt.experiments.convergence import DEFAULT_FREQUENCIES_HZ, DEFAULT_TIMESTEPS_S
 from locoadapt.experiments.course import ControllerSpec
 from locoadapt.learn.weights import WeightSet, load_shipped
 from locoadapt.sim.randomize import DEFAULT_VARIATION
-from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
-from locoadapt.tasks import get_task, registered_modules
+from locoadapt.sim.simulation import SimulationConfig
+from locoadapt.tasks import get_task
 
 
 def candidates(weights: WeightSet, frequency_hz: float, timestep_s: float, n: int = 8,
@@ -32,16 +32,14 @@ def candidates(weights: WeightSet, frequency_hz: float, timestep_s: float, n: in
     """Every candidate (n,) for ``n`` seeded straight walks (the convergence study's seeds)."""
     robot = weights.robot
     task = replace(get_task("walk", robot), duration_s=seconds, variation=DEFAULT_VARIATION)
-    sim = BatchSimulation(task.build_model(), n, robot,
-                          SimulationConfig(n_threads=1, physics_timestep_s=timestep_s))
-    mods = registered_modules()
-    ctrl = make_controller(robot, n, weights.base, weights.module_stack(mods, ()),
-                           ControllerSpec(False, frequency_hz).config(robot))
+    experiment = assemble(task, n, weights, ControllerSpec(False, frequency_hz).config(robot),
+                          enabled=(), sim=SimulationConfig(n_threads=1,
+                                                           physics_timestep_s=timestep_s))
     touch: list[np.ndarray] = []
     rng = np.random.default_rng(np.random.SeedSequence([seed, 16]))
-    res = run_episode(task, sim, ctrl, rng, modules=mods, init_noise_rad=0.02,
-                      channels=["foot_speed", "foot_speed_horizontal", "foot_contact"],
-                      callbacks=(lambda s, obs: touch.append(s.foot_touch_n()),))
+    res = experiment.run(rng, init_noise_rad=0.02,
+                         channels=["foot_speed", "foot_speed_horizontal", "foot_contact"],
+                         callbacks=(lambda s, obs: touch.append(s.foot_touch_n()),))
     k0 = task.metrics_start_tick
     rec = res.recording
     force = np.stack(touch[1:], axis=1)[:, k0:]           # after each tick, as recorded

@@ -16,14 +16,14 @@ from types import TracebackType
 
 import numpy as np
 
+from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
-from locoadapt.episode import Controller, make_controller, run_episode
 from locoadapt.errors import UserError
 from locoadapt.learn.weights import WeightSet
 from locoadapt.robots import DEFAULT_ROBOT
 from locoadapt.sim.render import VideoWriter, save_frame_png, tracking_camera
 from locoadapt.sim.simulation import BatchSimulation
-from locoadapt.tasks import Task, get_task, registered_modules
+from locoadapt.tasks import get_task
 from locoadapt.tasks.patterns import TripodController
 
 NO_DISPLAY = (
@@ -45,27 +45,24 @@ class ViewConfig:
     robot: str = DEFAULT_ROBOT
 
 
-def _controller(task: Task, n: int, frequency_hz: float, weights: WeightSet | None
-                ) -> Controller:
-    if weights is None:
-        return TripodController(task.robot, n, frequency_hz)
-    modules = registered_modules()
-    return make_controller(task.robot, n, weights.base,
-                           weights.module_stack(modules, task.uses_modules),
-                           ControllerConfig(frequency_hz=frequency_hz,
-                                            n_kernels=weights.n_kernels))
-
-
 def watch(cfg: ViewConfig, weights: WeightSet | None, callbacks=()) -> BatchSimulation:
-    """Run one episode of ``cfg.task`` (one simulation) with ``callbacks``; returns the
-    simulation in its final state."""
+    """Run one episode of ``cfg.task`` (one simulation) with ``callbacks``: the weights'
+    controller with the task's modules, or without weights the hand-made tripod; returns
+    the simulation in its final state."""
     task = get_task(cfg.task, cfg.robot)
-    sim = BatchSimulation(task.build_model(), 1, task.robot)
+    if weights is None:
+        experiment = assemble(task, 1, WeightSet.zeros(robot=task.robot),
+                              lambda robot, n, base, modules: TripodController(
+                                  robot, n, cfg.frequency_hz))
+    else:
+        experiment = assemble(task, 1, weights,
+                              ControllerConfig(frequency_hz=cfg.frequency_hz,
+                                               n_kernels=weights.n_kernels),
+                              enabled=task.uses_modules)
     n_ticks = None if cfg.seconds is None else int(round(cfg.seconds * task.control_rate_hz))
-    run_episode(task, sim, _controller(task, 1, cfg.frequency_hz, weights),
-                np.random.default_rng(cfg.seed), n_ticks=n_ticks, channels=(),
-                callbacks=callbacks)
-    return sim
+    experiment.run(np.random.default_rng(cfg.seed), n_ticks=n_ticks, channels=(),
+                   callbacks=callbacks)
+    return experiment.plant
 
 
 class VideoCapture:

@@ -15,9 +15,10 @@ from typing import Protocol
 import numpy as np
 
 from locoadapt import metrics
+from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
 from locoadapt.control.network import vector_to_weights
-from locoadapt.episode import EpisodeResult, make_controller, run_episode
+from locoadapt.episode import EpisodeResult
 from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
 from locoadapt.tasks import Task, registered_modules
@@ -96,9 +97,9 @@ class MujocoBatchEngine:
         params = np.asarray(params, dtype=float)
         base, modules = self.weights_for(params)
         sim = self.simulation(params.shape[0])
-        ctrl = make_controller(self.task.robot, sim.n_sims, base, modules, self.controller)
-        return score(self.task, run_episode(self.task, sim, ctrl, rng,
-                                           common_draws=self.common_draws))
+        experiment = assemble(self.task, sim.n_sims, (base, modules), self.controller,
+                              plant=sim)
+        return score(self.task, experiment.run(rng, common_draws=self.common_draws))
 
 
 def score(task: Task, result: EpisodeResult) -> RolloutResult:
