@@ -184,14 +184,41 @@ def _latency_timer_ms(cfg: RunConfig) -> float:
 
 
 class _RateLimitedSim:
-    """The simulation with the hardware plants' command rate limit (delegates the rest)."""
+    """The simulation with the hardware plants' command rate limit: the
+    :class:`~locoadapt.episode.Plant` protocol, each member the simulation's but ``step``
+    (limited) and ``reset`` (the limiter restarts)."""
 
     def __init__(self, sim: BatchSimulation, control_rate_hz: float) -> None:
         self._sim = sim
         self.limiter = RateLimiter(control_rate_hz, MAX_JOINT_SPEED_RADPS)
+        self.n_sims = sim.n_sims
+        self.robot = sim.robot
 
-    def __getattr__(self, name: str):
-        return getattr(self._sim, name)
+    @property
+    def unstable(self) -> np.ndarray:
+        return self._sim.unstable
+
+    @property
+    def unstable_reason(self) -> list[str | None]:
+        return self._sim.unstable_reason
+
+    @property
+    def unstable_at_s(self) -> np.ndarray:
+        return self._sim.unstable_at_s
+
+    @property
+    def time_s(self) -> float:
+        return self._sim.time_s
+
+    @property
+    def tick(self) -> int:
+        return self._sim.tick
+
+    def set_variation(self, draw: Any) -> None:
+        self._sim.set_variation(draw)
+
+    def set_motor_performance(self, performance: np.ndarray | float) -> None:
+        self._sim.set_motor_performance(performance)
 
     def reset(self, *args, **kwargs):
         obs = self._sim.reset(*args, **kwargs)
@@ -305,7 +332,7 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
         out["sit_ticks"] = plant.sit_ticks
         out["sat_down"] = plant.sat_down
         out["rate_limited_commands"] = plant.limiter.total_limited
-        out["messages"] = list(getattr(plant.plant, "messages", []))
+        out["messages"] = list(plant.plant.messages)
         out["clipped_commands"] = int(plant.status.total_clipped)
         if plant.status.message:
             out["fault"] = plant.status.message.removeprefix("locoadapt: ").split(

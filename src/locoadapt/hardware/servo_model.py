@@ -157,6 +157,8 @@ class ServoModelPlant:
         self.limiter = CommandLimiter(limits)
         self.model = ServoModel(default_inertia_kgm2(self.config.figures), self.config)
         self.tick = 0
+        self.messages: list[str] = []
+        """One-line messages of the run, as the bus plant's (the model has none)."""
         self._t0 = time.perf_counter()
 
     @property
