@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import re
 import threading
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -63,13 +63,12 @@ def failed_rows(job: SweepJob, reason: str) -> list[dict[str, Any]]:
 
 
 def run_job(job: SweepJob, threads: int) -> list[dict[str, Any]]:
-    """The rows of ``job`` (one per trial) on a batch simulation of ``threads`` threads."""
+    """The rows of ``job`` (one per trial) on a batch simulation of ``threads`` threads
+    (its kind's runner in :data:`JOB_RUNNERS`)."""
     try:
-        if job.kind == "course":
-            return _course_rows(job, threads)
-        if job.kind == "evaluate":
-            return _evaluate_rows(job, threads)
-        raise ValueError(f"sweep kind {job.kind!r} does not run as a job")
+        if job.kind not in JOB_RUNNERS:
+            raise ValueError(f"sweep kind {job.kind!r} does not run as a job")
+        return JOB_RUNNERS[job.kind](job, threads)
     except (UserError, ValueError) as err:
         return failed_rows(job, f"bad value: {err}")
     except Exception as err:  # noqa: BLE001 - a failing configuration must not stop a sweep
@@ -222,6 +221,14 @@ def _evaluate_rows(job: SweepJob, threads: int) -> list[dict[str, Any]]:
         row["fell"] = float(fell[t])
         rows.append(row)
     return rows
+
+
+JOB_RUNNERS: dict[str, Callable[[SweepJob, int], list[dict[str, Any]]]] = {
+    "course": _course_rows,
+    "evaluate": _evaluate_rows,
+}
+"""Sweep kind -> the function that runs one configuration of it as a job on a worker
+(``learn`` points run in the sweep's own process: :func:`run_learning_point`)."""
 
 
 def run_learning_point(job: SweepJob, out_dir: Path, backend, threads: int = 0
