@@ -7,7 +7,7 @@ Run: ``PYTHONPATH=src python benchmarks/bench_hil.py``.
 
 from __future__ import annotations
 
-from locoadapt.hardware.compare import hil_vs_sim
+from locoadapt.experiments.hil import hil_vs_sim
 
 
 def run(seconds: float = 30.0) -> dict:

@@ -88,3 +88,67 @@ def test_no_robot_constants_outside_the_robot_folders(path):
     bad = {n for n in _imports(path) if n.startswith(("locoadapt.robots.morf",
                                                       "locoadapt.robots.quadruped"))}
     assert not bad, f"{path.relative_to(SRC)} imports {sorted(bad)}"
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the package's modules it imports, at the top or inside a function."""
+    paths = {_module_name(p): p for p in _modules()}
+    return {m: {n for n in _imports(p) if n in paths and n != m} for m, p in paths.items()}
+
+
+def test_no_import_cycle():
+    """No module imports itself through others (Tarjan's strongly connected components,
+    function-level imports included)."""
+    graph = _import_graph()
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    assert not cycles, cycles
+
+
+LAYER_RANK = {"metrics": 1, "control": 1, "robots": 2, "sim": 3, "tasks": 4, "episode": 5,
+              "assembly": 5, "learn": 5, "parallel": 6, "hardware": 6, "envs": 7, "replay": 7,
+              "experiments": 8, "cli": 9}
+"""The layers from the bottom (README, Layout); the modules not named (errors, io, schema,
+paths, signals, budget, ...) are the base, rank 0."""
+
+
+def _rank(module: str) -> int:
+    parts = module.split(".")
+    return LAYER_RANK.get(parts[1], 0) if len(parts) > 1 else 0
+
+
+def test_no_import_runs_upward():
+    graph = _import_graph()
+    up = [f"{m} -> {d}" for m, deps in sorted(graph.items()) for d in sorted(deps)
+          if _rank(d) > _rank(m)]
+    assert not up, up

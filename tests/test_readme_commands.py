@@ -245,6 +245,21 @@ PLAN: dict[str, Run | Elsewhere | NotRun] = {
     "locoadapt course --beta-rule boost --trials 10": Run(
         replace={"10": ("1",)}, add=ON_TINY, why="1 trial of the tiny course",
         writes=("runs/course-dil-boost-layout-tiny-course/summary.json",)),
+    "locoadapt robots": Run(),
+    "locoadapt learn walk --robot quadruped": Run(
+        add=(*SMALL_LEARN, "--no-eval"), why="1 run x 1 iteration x 2 rollouts, not "
+        "5 x 100 x 8, and no evaluation",
+        writes=("runs/learn-walk-quadruped/weights.json",)),
+    "locoadapt course --robot quadruped --trials 10": Run(
+        replace={"10": ("1",)}, add=ON_TINY, why="1 trial of the tiny course",
+        writes=("runs/course-dil-quadruped-layout-tiny-course/summary.json",)),
+    "locoadapt study robots --out runs/robots": Run(
+        add=("--trials", "2", "--seconds", "40"), why="2 trials of 40 s, not 5 of 120 s",
+        writes=("runs/robots/robots.md", "runs/robots/robots.json")),
+    "locoadapt study modules --out runs/modules": Run(
+        add=("--trials", "2", "--seconds", "8", "--switch-s", "2.5"),
+        why="2 trials of 8 s, switched at 2.5 s, not 10 of 14 s at 6 s",
+        writes=("runs/modules/modules.png", "runs/modules/modules.md")),
     # docs/replay.md
     "locoadapt course --controller dil --trials 1 --out runs/dil": Run(
         add=ON_TINY, why="the tiny course", writes=("runs/dil/replay.html",)),

@@ -137,6 +137,10 @@ class SweepSpec:
     def __post_init__(self) -> None:
         validate_spec(self.to_json(), "sweep")
 
+    def param_names(self) -> list[str]:
+        """Every parameter of this sweep's kind, in :data:`PARAMS` order."""
+        return [p.name for p in kind_params(self.kind)]
+
     def swept(self) -> list[str]:
         """Parameters that take more than one value over the sweep, in spec order."""
         names = list(self.grid) + [k for p in self.points for k in p]

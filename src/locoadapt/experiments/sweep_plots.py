@@ -67,10 +67,9 @@ def plotted_metrics(kind: str, columns: Sequence[str], params: Sequence[str]) ->
 
 def sweep_figures(out_dir: Path, spec, columns: Sequence[str],
                   rows: Sequence[Mapping[str, Any]]) -> list[Path]:
-    """Write ``out_dir/PARAM.png`` for every swept parameter of ``spec``; returns the paths."""
-    from locoadapt.experiments.sweep import kind_params
-
-    params = [p.name for p in kind_params(spec.kind)]
+    """Write ``out_dir/PARAM.png`` for every swept parameter of ``spec`` (a
+    :class:`~locoadapt.experiments.sweep.SweepSpec`); returns the paths."""
+    params = spec.param_names()
     metrics = plotted_metrics(spec.kind, columns, params)
     ok = [r for r in rows if r["status"] == OK]
     metrics = [m for m in metrics                      # no empty panels

@@ -22,55 +22,27 @@ job that still cannot run comes back as an :class:`Outcome` with an ``error``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
-from typing import Any, Protocol
+from collections.abc import Callable
 
 from locoadapt.errors import UserError
-
-BACKENDS = ("local", "ray")
-MAX_ATTEMPTS = 3
-"""How many times a job is started before a dying worker counts as its failure."""
+from locoadapt.parallel.base import MAX_ATTEMPTS, Backend, Outcome
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """One finished job: ``index`` into the submitted jobs, ``value`` (what ``fn`` returned;
-    None when ``error``), ``error`` (why the job could not run, e.g. its worker died every
-    time), the ``attempts`` it took, its run time (s, in the worker) and the worker that
-    ran it (``host:pid``)."""
+def _local(*, workers: int, threads: int, **_: object) -> Backend:
+    from locoadapt.parallel.local import LocalBackend
 
-    index: int
-    value: Any = None
-    error: str | None = None
-    attempts: int = 1
-    wall_s: float = 0.0
-    worker: str = ""
+    return LocalBackend(workers=workers, threads=threads)
 
 
-class Backend(Protocol):
-    """Runs jobs and learning rollouts (see the module docstring)."""
+def _ray(*, ray_address: str | None, actors_per_node: int, **_: object) -> Backend:
+    from locoadapt.parallel.ray_backend import RayBackend
 
-    name: str
+    return RayBackend(address=ray_address or "auto", actors_per_node=actors_per_node)
 
-    @property
-    def slots(self) -> int:
-        """How many jobs run at the same time."""
-        ...
 
-    def map_unordered(self, fn: Callable[[Any, int], Any], jobs: Sequence[Any]
-                      ) -> Iterator[Outcome]:
-        """Run ``fn(job, threads)`` for every job; yield each :class:`Outcome` as it finishes."""
-        ...
-
-    def rollout_engine(self, engine: Any) -> Any:
-        """A :class:`~locoadapt.learn.rollout.RolloutEngine` that gives exactly what
-        ``engine`` (a :class:`~locoadapt.learn.rollout.MujocoBatchEngine`) gives."""
-        ...
-
-    def close(self) -> None:
-        """Stop the workers (and a Ray runtime this back end started)."""
-        ...
+BACKEND_FACTORIES: dict[str, Callable[..., Backend]] = {"local": _local, "ray": _ray}
+"""Back end name -> factory (keyword arguments of :func:`make_backend`)."""
+BACKENDS = tuple(BACKEND_FACTORIES)
 
 
 def make_backend(name: str = "local", *, ray_address: str | None = None, workers: int = 0,
@@ -80,12 +52,11 @@ def make_backend(name: str = "local", *, ray_address: str | None = None, workers
     ``ray_address`` (``auto``: a local runtime, or the one already running on this machine;
     else a cluster address such as ``HOST:6379``) with ``actors_per_node`` actors per node
     (0: one per CPU of the node)."""
-    if name == "local":
-        from locoadapt.parallel.local import LocalBackend
+    if name not in BACKEND_FACTORIES:
+        raise UserError(f"--backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
+    return BACKEND_FACTORIES[name](ray_address=ray_address, workers=workers, threads=threads,
+                                   actors_per_node=actors_per_node)
 
-        return LocalBackend(workers=workers, threads=threads)
-    if name == "ray":
-        from locoadapt.parallel.ray_backend import RayBackend
 
-        return RayBackend(address=ray_address or "auto", actors_per_node=actors_per_node)
-    raise UserError(f"--backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
+__all__ = ["BACKENDS", "BACKEND_FACTORIES", "MAX_ATTEMPTS", "Backend", "Outcome",
+           "make_backend"]

@@ -24,7 +24,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from locoadapt.parallel import MAX_ATTEMPTS, Outcome
+from locoadapt.parallel.base import MAX_ATTEMPTS, Outcome
 from locoadapt.parallel.worker import Worker
 
 _WORKER: Worker | None = None

@@ -41,7 +41,7 @@ import numpy as np
 
 from locoadapt.errors import UserError, install_hint
 from locoadapt.learn.rollout import MujocoBatchEngine, RolloutResult
-from locoadapt.parallel import MAX_ATTEMPTS, Outcome
+from locoadapt.parallel.base import MAX_ATTEMPTS, Outcome
 from locoadapt.parallel.worker import ChunkResult, EngineSpec, Worker
 
 ACTOR_MAX_RESTARTS = 8

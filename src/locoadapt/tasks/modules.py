@@ -105,9 +105,9 @@ def registered(module: SubBehaviour) -> Iterator[SubBehaviour]:
 
 
 def registered_modules() -> tuple[SubBehaviour, ...]:
-    """Every registered module, in registration order (the order of the network's W_bn)."""
-    import locoadapt.tasks  # noqa: F401  (registers the built-in modules)
-
+    """Every registered module, in registration order (the order of the network's W_bn;
+    the built-in ones are registered by :mod:`locoadapt.tasks`, which Python imports before
+    this module, its submodule)."""
     return tuple(_REGISTRY.values())
 
 
