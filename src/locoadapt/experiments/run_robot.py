@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import csv
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -50,7 +51,20 @@ from locoadapt.learn.weights import WeightSet
 from locoadapt.sim.simulation import BatchSimulation, SimulationConfig
 from locoadapt.tasks import get_task
 
-BACKENDS = ("sim", "servo-model", "dynamixel")
+
+@dataclass(frozen=True)
+class RunBackend:
+    """A ``locoadapt run`` back end: ``device(cfg, robot)`` makes the device a hardware back
+    end drives behind the hardware loop (a ramp, a sit-down at the end, torque off); None
+    for the simulation. ``needs_port``: it talks to a serial bus."""
+
+    name: str
+    device: Callable[[Any, Any], Any] | None = None
+    needs_port: bool = False
+
+    @property
+    def hardware(self) -> bool:
+        return self.device is not None
 START_POSES: dict[str, np.ndarray | None] = {
     "stand": None,          # filled below from the robot (the standing pose)
     "rest": REST_POSE_RAD,
@@ -118,54 +132,76 @@ class RunConfig:
     body_pose_file: Path | None = None
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
+        if self.backend not in RUN_BACKENDS:
             raise UserError(f"--backend: expected one of {', '.join(BACKENDS)}, "
                             f"got {self.backend!r}")
-        if self.backend == "dynamixel" and not self.port:
-            raise UserError("--port: the dynamixel backend needs the serial port of the bus")
+        if self.run_backend.needs_port and not self.port:
+            raise UserError(f"--port: the {self.backend} backend needs the serial port of "
+                            "the bus")
         if self.start_pose not in START_POSES:
             raise UserError(f"--start-pose: expected one of {', '.join(START_POSES)}, "
                             f"got {self.start_pose!r}")
-        if self.backend == "sim" and not self.seconds >= MIN_SIM_SECONDS:
+        hardware = self.run_backend.hardware
+        if not hardware and not self.seconds >= MIN_SIM_SECONDS:
             raise UserError(f"--seconds {self.seconds:g}: the sim backend needs at least "
                             f"{MIN_SIM_SECONDS:g} s (the robot is held until 1 s, and the "
                             f"speed is measured after that)")
-        if self.backend == "sim" and self.body_pose_file is not None:
+        if not hardware and self.body_pose_file is not None:
             raise UserError("--body-pose-file: only with a hardware backend (the sim "
                             "backend logs its simulated body)")
-        if self.backend != "sim" and not self.seconds >= 1.0 / 60.0:
+        if hardware and not self.seconds >= 1.0 / 60.0:
             raise UserError(f"--seconds {self.seconds:g}: expected at least one tick "
                             f"(1/60 s)")
 
+    @property
+    def run_backend(self) -> RunBackend:
+        return RUN_BACKENDS[self.backend]
+
+
+def _servo_model_device(cfg: RunConfig, robot):
+    from locoadapt.hardware.servo_model import ServoModelConfig, ServoModelPlant
+
+    return ServoModelPlant(ServoModelConfig(control_rate_hz=robot.control_rate_hz))
+
+
+def _dynamixel_device(cfg: RunConfig, robot):
+    from locoadapt.hardware.calibration import Calibration
+    from locoadapt.hardware.dynamixel import DynamixelConfig, DynamixelPlant, check_baud
+
+    wall_rate = robot.control_rate_hz * cfg.time_scale
+    calibration = None if cfg.calibration is None else Calibration.load(cfg.calibration)
+    expected = (robot.standing_pose_rad if cfg.start_pose == "stand"
+                else START_POSES[cfg.start_pose])
+    return DynamixelPlant(DynamixelConfig(
+        cfg.port, baud=check_baud(cfg.baud), control_rate_hz=wall_rate,
+        latency_timer_ms=_latency_timer_ms(cfg),
+        expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix,
+        watchdog_s=cfg.watchdog_s * cfg.time_scale,  # the servos' (emulated) time
+        guardian=cfg.guardian,
+        **({} if cfg.max_failed_ticks is None
+           else {"max_failed_ticks": cfg.max_failed_ticks})),
+        calibration=calibration)
+
+
+RUN_BACKENDS: dict[str, RunBackend] = {b.name: b for b in (
+    RunBackend("sim"),
+    RunBackend("servo-model", device=_servo_model_device),
+    RunBackend("dynamixel", device=_dynamixel_device, needs_port=True),
+)}
+"""``run --backend NAME``: the back ends by name."""
+BACKENDS = tuple(RUN_BACKENDS)
+
 
 def _plant(cfg: RunConfig, robot, on_tick):
-    """The hardware plant of ``cfg`` wrapped for the runner."""
+    """The hardware plant of ``cfg`` (its back end's device) wrapped for the runner."""
     from locoadapt.hardware.loop import HardwarePlant
     from locoadapt.hardware.pacing import Pacer
 
+    device = cfg.run_backend.device
+    assert device is not None, f"{cfg.backend} is not a hardware back end"
     wall_rate = robot.control_rate_hz * cfg.time_scale
-    if cfg.backend == "servo-model":
-        from locoadapt.hardware.servo_model import ServoModelConfig, ServoModelPlant
-
-        plant = ServoModelPlant(ServoModelConfig(control_rate_hz=robot.control_rate_hz))
-    else:
-        from locoadapt.hardware.calibration import Calibration
-        from locoadapt.hardware.dynamixel import DynamixelConfig, DynamixelPlant, check_baud
-
-        calibration = None if cfg.calibration is None else Calibration.load(cfg.calibration)
-        expected = (robot.standing_pose_rad if cfg.start_pose == "stand"
-                    else START_POSES[cfg.start_pose])
-        plant = DynamixelPlant(DynamixelConfig(
-            cfg.port, baud=check_baud(cfg.baud), control_rate_hz=wall_rate,
-            latency_timer_ms=_latency_timer_ms(cfg),
-            expected_pose_rad=None if expected is None else tuple(expected), fix=cfg.fix,
-            watchdog_s=cfg.watchdog_s * cfg.time_scale,  # the servos' (emulated) time
-            guardian=cfg.guardian,
-            **({} if cfg.max_failed_ticks is None
-               else {"max_failed_ticks": cfg.max_failed_ticks})),
-            calibration=calibration)
-    return HardwarePlant(plant, robot, Pacer(wall_rate), ramp_s=cfg.ramp_s, sit=cfg.sit,
-                         on_tick=on_tick)
+    return HardwarePlant(device(cfg, robot), robot, Pacer(wall_rate), ramp_s=cfg.ramp_s,
+                         sit=cfg.sit, on_tick=on_tick)
 
 
 def _latency_timer_ms(cfg: RunConfig) -> float:
@@ -257,7 +293,8 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
         got = None if pose_file is None else pose_file.read()
         return UNKNOWN_POSE if got is None else (*got[1], *got[2])
 
-    if cfg.backend == "sim":
+    hardware = cfg.run_backend.hardware
+    if not hardware:
         plant = _RateLimitedSim(BatchSimulation(task.build_model(), 1, robot,
                                                 SimulationConfig(n_threads=1)),
                                 robot.control_rate_hz)
@@ -302,13 +339,13 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
         except HardwareFault as err:
             fault, result = err, None
         except KeyboardInterrupt:   # Ctrl-C, SIGTERM, SIGHUP: sit down first; another
-            if cfg.backend != "sim":    # Ctrl-C during the sit turns torque off at once
+            if hardware:                # Ctrl-C during the sit turns torque off at once
                 plant.finish()
             raise
-        if cfg.backend != "sim":
+        if hardware:
             plant.finish()      # sit down (unless --no-sit or a fault), torque off
     finally:
-        if cfg.backend != "sim":
+        if hardware:
             plant.close()
         if pose_file is not None:
             pose_file.close()
@@ -322,8 +359,8 @@ def run_robot(cfg: RunConfig, weights: WeightSet) -> dict[str, Any]:
     if len(freq):
         out["frequency_start_hz"] = float(freq[0])
         out["frequency_end_hz"] = float(freq[-1])
-    out["safe_state"] = "ok" if cfg.backend == "sim" else plant.status.safe_state
-    if cfg.backend == "sim":
+    out["safe_state"] = "ok" if not hardware else plant.status.safe_state
+    if not hardware:
         x = result.recording["body_pos"][0, :, 0]
         k0 = int(robot.release_time_s * robot.control_rate_hz)
         out["speed_mps"] = float((x[-1] - x[k0]) / ((len(x) - 1 - k0) / robot.control_rate_hz))
