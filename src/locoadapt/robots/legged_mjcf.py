@@ -64,6 +64,9 @@ class LeggedDesign:
         coxa_mass_kg, femur_mass_kg, tibia_mass_kg: the segments' masses.
         foot_radius_m: radius of the foot sphere.
         foot_friction: sliding friction of the foot.
+        front_range: whether the robot carries the front range sensor (rangefinder
+            ``front_range``); without it the simulation reports no obstacle, and a module
+            that needs it (climbing) is refused.
     """
 
     model_name: str
@@ -88,6 +91,7 @@ class LeggedDesign:
     tibia_mass_kg: float
     foot_radius_m: float
     foot_friction: float
+    front_range: bool = True
 
 
 def _f(*values: float) -> str:
@@ -123,13 +127,14 @@ def actuator_xml(name: str) -> str:
     return f'    <position name="{name}" joint="{name}" class="servo"/>'
 
 
-def sensor_xml(legs: tuple[str, ...]) -> str:
+def sensor_xml(legs: tuple[str, ...], front_range: bool = True) -> str:
     lines = ['    <gyro name="imu_gyro" site="imu"/>',
              '    <accelerometer name="imu_acc" site="imu"/>']
     lines += [f'    <touch name="{leg}_touch" site="{leg}_foot"/>' for leg in legs]
     lines += [f'    <framelinvel name="{leg}_foot_vel" objtype="site" objname="{leg}_foot"/>'
               for leg in legs]
-    lines += ['    <rangefinder name="front_range" site="front_range"/>']
+    if front_range:
+        lines += ['    <rangefinder name="front_range" site="front_range"/>']
     return "\n".join(lines)
 
 
@@ -205,7 +210,7 @@ def legged_xml(d: LeggedDesign) -> str:
   </actuator>
 
   <sensor>
-{sensor_xml(tuple(leg.name for leg in d.legs))}
+{sensor_xml(tuple(leg.name for leg in d.legs), d.front_range)}
   </sensor>
 </mujoco>
 """

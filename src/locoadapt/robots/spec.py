@@ -129,14 +129,22 @@ class ServoSpec:
 
 @dataclass(frozen=True)
 class SensorNames:
-    """Names of the MJCF elements the simulation reads (per-leg names from the legs)."""
+    """Names of the MJCF elements the simulation reads (per-leg names from the legs).
+
+    ``gyro`` and ``front_range`` are the sensors a robot may lack (None): the simulation
+    then reports NaN angular velocity, or no range reading (-1, no obstacle), and a module
+    that needs the sensor (:attr:`~locoadapt.tasks.modules.SubBehaviour.sensors`) is
+    refused. The foot touch and velocity sensors are required (contact, slippage)."""
 
     root_joint: str = "root"
     base_body: str = "base"
-    gyro: str = "imu_gyro"
-    front_range: str = "front_range"
+    gyro: str | None = "imu_gyro"
+    front_range: str | None = "front_range"
     touch_suffix: str = "_touch"
     foot_velocity_suffix: str = "_foot_vel"
+
+    OPTIONAL = ("gyro", "front_range")
+    """The sensors a robot may lack, by field name."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,6 +253,14 @@ class RobotSpec:
     def motor_model(self) -> MotorModel:
         """The servos' DC-motor model for the electrical power (see :mod:`locoadapt.metrics`)."""
         return self.servo.motor_model
+
+    def has_sensor(self, name: str) -> bool:
+        """Whether the robot carries the optional sensor ``name`` (``gyro``,
+        ``front_range``: :attr:`SensorNames.OPTIONAL`)."""
+        if name not in SensorNames.OPTIONAL:
+            raise ValueError(f"unknown sensor {name!r}; expected one of "
+                             f"{', '.join(SensorNames.OPTIONAL)}")
+        return getattr(self.sensors, name) is not None
 
     def touch_sensor(self, leg: str) -> str:
         return f"{leg}{self.sensors.touch_suffix}"

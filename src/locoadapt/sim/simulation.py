@@ -133,13 +133,13 @@ class BatchSimulation:
             s = model.sensor(name)
             return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
 
-        self._s_gyro = sens(names.gyro)
+        self._s_gyro = None if names.gyro is None else sens(names.gyro)
         self._s_touch = np.array([sens(robot.touch_sensor(leg)).start for leg in robot.legs])
         self._s_footvel = np.array(
             [np.arange(sens(robot.foot_velocity_sensor(leg)).start,
                        sens(robot.foot_velocity_sensor(leg)).stop) for leg in robot.legs]
         )
-        self._s_range = sens(names.front_range).start
+        self._s_range = None if names.front_range is None else sens(names.front_range).start
         self._hold = model.equality(HOLD_EQUALITY).id if _has_equality(model) else None
         # --- live arrays -------------------------------------------------------------
         self.qpos = self.batch.bind("qpos")
@@ -332,7 +332,8 @@ class BatchSimulation:
         torque = self.actuator_force[:, self._act] - damping * jvel
         current, back_emf = self._motor_readouts(torque, jvel, damping)
         foot_vel = sd[:, self._s_footvel]
-        rng = sd[:, self._s_range].copy()
+        rng = (np.full(self.n_sims, -1.0) if self._s_range is None    # no sensor: no reading
+               else sd[:, self._s_range].copy())
         return Observation(
             time_s=np.full(self.n_sims, self.time_s),
             joint_pos=q[:, self._qadr].copy(),
@@ -342,7 +343,8 @@ class BatchSimulation:
             roll=roll,
             pitch=pitch,
             yaw=self._yaw(yaw),
-            gyro=sd[:, self._s_gyro].copy(),
+            gyro=(np.full((self.n_sims, 3), np.nan) if self._s_gyro is None
+                  else sd[:, self._s_gyro].copy()),
             foot_contact=sd[:, self._s_touch] > self.robot.foot_touch_threshold_n,
             foot_speed=np.linalg.norm(foot_vel, axis=2),
             range_m=rng,

@@ -31,6 +31,7 @@ CLIMB = SubBehaviour(
     name="climb", pathway=ClimbingPathway,
     legs=lambda robot: np.asarray(robot.front_legs, dtype=float),
     description="step climbing from the front distance sensor, on the front legs",
+    sensors=("front_range",),
     trace=ModuleTrace(_normalised_range, "normalised distance",
                       "Climbing: optic distance sensor (Fig. 2J)", "distance_sensor.png"))
 """The step-climbing module (W_b2); registered second by :mod:`locoadapt.tasks`."""

@@ -20,6 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
+from locoadapt.errors import UserError
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.sensors import Observation
 
@@ -60,6 +61,9 @@ class SubBehaviour:
         legs: ``legs(robot) -> (L,)`` gain of the signal on each leg.
         description: one line for docs and ``--help``.
         trace: what the evaluation plots with and without the module (None: nothing).
+        sensors: the robot's optional sensors its pathway reads
+            (:attr:`~locoadapt.robots.spec.SensorNames.OPTIONAL`); a robot without one
+            cannot run the module.
     """
 
     name: str
@@ -67,6 +71,7 @@ class SubBehaviour:
     legs: Callable[[RobotSpec], np.ndarray]
     description: str = ""
     trace: ModuleTrace | None = None
+    sensors: tuple[str, ...] = ()
 
 
 _REGISTRY: dict[str, SubBehaviour] = {}
@@ -124,6 +129,14 @@ def get_module(name: str) -> SubBehaviour:
         raise ValueError(f"unknown module {name!r}; registered: {', '.join(_REGISTRY)}") from None
 
 
+def check_sensors(module: SubBehaviour, robot: RobotSpec) -> None:
+    """:class:`~locoadapt.errors.UserError` if ``robot`` lacks a sensor ``module`` reads."""
+    missing = [s for s in module.sensors if not robot.has_sensor(s)]
+    if missing:
+        raise UserError(f"module {module.name!r} reads the {' and '.join(missing)} sensor, "
+                        f"which robot {robot.name!r} does not have")
+
+
 class PathwaySet:
     """The sensory pathways of every module of a controller, for ``n_sims`` simulations.
 
@@ -142,6 +155,8 @@ class PathwaySet:
             raise ValueError(f"active modules {missing} are not among the controller's {names}")
         self.modules = tuple(modules)
         self._n_sims, self._robot = n_sims, robot
+        for m in active:
+            check_sensors(m, robot)
         self._active = [(names.index(m.name), m.pathway(n_sims),
                          np.asarray(m.legs(robot), dtype=float)) for m in active]
         self._out = np.zeros((n_sims, len(modules), robot.n_legs))
@@ -163,6 +178,7 @@ class PathwaySet:
             return
         if on:
             module = self.modules[index]
+            check_sensors(module, self._robot)
             self._active.append((index, module.pathway(self._n_sims),
                                  np.asarray(module.legs(self._robot), dtype=float)))
         else:
