@@ -69,9 +69,12 @@ def test_a_fourth_module_learns_and_evaluates_from_its_file_alone(level_module, 
                  "--rollouts", "2", "--no-eval", "--out", str(base)]) == 0
     out = tmp_path / "level"
     assert main(["learn", "level", "--robot", robot, "--base", str(base), "--runs", "1",
-                 "--iterations", "2", "--rollouts", "2", "--out", str(out)]) == 0
+                 "--iterations", "2", "--rollouts", "2", "--no-eval", "--out", str(out)]) == 0
     ws = load_weights(out)
     assert "level" in ws.modules and ws.modules["level"].shape == (20, 3)
     assert np.any(ws.modules["level"] != 0)                 # it learned something
+    capsys.readouterr()
+    assert main(["evaluate", "level", "--robot", robot, "--weights", str(out),
+                 "--rollouts", "2"]) == 0
     printed = capsys.readouterr().out
     assert "without_level" in printed and "mean_abs_pitch_rad" in printed
