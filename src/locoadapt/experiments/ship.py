@@ -14,7 +14,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from locoadapt.learn.weights import load_weights, merge_learned, shipped_weights_dir
+from locoadapt.errors import UserError
+from locoadapt.learn.weights import load_weights, merge_learned
 from locoadapt.robots import DEFAULT_ROBOT, resolve_robot
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.tasks import learning_order
@@ -27,7 +28,10 @@ def ship(run_root: Path, dest: Path | None = None,
     shipped weights folder (None: the default robot's) and merge ``combined.json`` (the
     base from the first, each module from its task); returns its path."""
     robot = resolve_robot(robot)
-    dest = dest or shipped_weights_dir(robot)
+    if dest is None and robot.weights_dir is None:
+        raise UserError(f"robot {robot.name!r} has no folder for shipped weights "
+                        "(RobotSpec.weights_dir)")
+    dest = dest or robot.weights_dir
     dest.mkdir(parents=True, exist_ok=True)
     order = learning_order(robot)
     for task in order:
