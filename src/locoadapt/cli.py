@@ -541,7 +541,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated robot names (default: every robot that ships "
                     "walk weights)")
     sb.add_argument("--trials", type=_positive_int, default=5)
-    sb.add_argument("--seconds", type=_positive_float, default=120.0)
+    sb.add_argument("--seconds", type=_positive_float, default=300.0,
+                    help="trial length (the DIL rises for about 100-250 s)")
+    sb.add_argument("--window-s", type=_positive_float, default=30.0,
+                    help="the figures' window at the end of each trial (s)")
     sb.add_argument("--seed", type=_non_negative_int, default=0)
     sb.add_argument("--threads", type=_non_negative_int, default=0)
     sm = st_sub.add_parser("modules", help="a module switched on and off while the robot "
@@ -1730,7 +1733,8 @@ def _study_robots(args: argparse.Namespace) -> int:
     out = _out_dir(args.out)
     names = () if args.robots is None else tuple(n.strip() for n in args.robots.split(","))
     cfg = rs.RobotsStudyConfig(robots=names, trials=args.trials, seconds=args.seconds,
-                               seed=args.seed, threads=args.threads)
+                               settled_window_s=args.window_s, seed=args.seed,
+                               threads=args.threads)
     rs.compared_robots(cfg)
     with _locked(out):
         result = rs.run(cfg)

@@ -29,8 +29,11 @@ FIGURES = (("speed_mps", "speed (m/s)", "{:.3f}"),
            ("cost_of_transport_electrical", "CoT electrical", "{:.2f}"),
            ("cost_of_transport_electrical_no_standby", "CoT without standby", "{:.2f}"),
            ("tracking_error", "tracking error (rad)", "{:.4f}"),
-           ("frequency_hz", "frequency (Hz)", "{:.3f}"))
-"""(key, column title, format) of the table, in order."""
+           ("frequency_hz", "frequency (Hz)", "{:.3f}"),
+           ("frequency_drift_hz", "drift (Hz)", "{:+.3f}"))
+"""(key, column title, format) of the table, in order. ``frequency_drift_hz``: the mean CPG
+frequency of the last window minus that of the window before it (how far from settled
+the DIL still is)."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ class RobotsStudyConfig:
     robots: tuple[str, ...] = ()
     """Registered robots to compare (empty: every robot that ships walk weights)."""
     trials: int = 5
-    seconds: float = 120.0
+    seconds: float = 300.0
     settled_window_s: float = 30.0
     seed: int = 0
     threads: int = 0
@@ -52,9 +55,9 @@ class RobotsStudyConfig:
                                 f"{', '.join(robot_names())}")
         if self.trials < 1:
             raise UserError(f"--trials: expected a positive integer, got {self.trials}")
-        if not self.seconds > self.settled_window_s + 5.0:
-            raise UserError(f"--seconds: expected more than the settled window "
-                            f"({self.settled_window_s:g} s) + 5 s, got {self.seconds:g}")
+        if not self.seconds > 2 * self.settled_window_s + 5.0:
+            raise UserError(f"--seconds: expected more than two settled windows "
+                            f"(2 x {self.settled_window_s:g} s) + 5 s, got {self.seconds:g}")
 
 
 def compared_robots(cfg: RobotsStudyConfig) -> tuple[str, ...]:
@@ -87,13 +90,17 @@ def settled_figures(run: Any, robot: Any, window_s: float) -> dict[str, np.ndarr
     out = {k: np.full(n, np.nan) for k, _, _ in FIGURES}
     for i in range(n):
         end = int(run.end_tick[i])
-        start = end - int(round(window_s * rate))
-        if run.result.unstable[i] or start < int(round(robot.metrics_start_s * rate)):
+        width = int(round(window_s * rate))
+        start = end - width
+        if run.result.unstable[i] or start - width < int(round(robot.metrics_start_s * rate)):
             continue
         w = rec.window(start, end, sims=i)
+        before = rec.window(start - width, start, sims=i)
         m = metrics.locomotion_metrics(w, robot.mass_kg, rate)
+        m["frequency_hz"] = np.array([w["frequency_hz"].mean()])
+        m["frequency_drift_hz"] = m["frequency_hz"] - before["frequency_hz"].mean()
         for k, _, _ in FIGURES:
-            out[k][i] = float(w["frequency_hz"].mean()) if k == "frequency_hz" else float(m[k][0])
+            out[k][i] = float(m[k][0])
     return out
 
 
