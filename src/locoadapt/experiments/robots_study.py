@@ -142,7 +142,7 @@ def table(result: dict[str, Any]) -> str:
             for k, _, fmt in FIGURES:
                 s = row[k]
                 cells.append("-" if s["mean"] is None else
-                             f"{fmt.format(s['mean'])} +- {fmt.format(s['std'])}")
+                             f"{fmt.format(s['mean'])} +- {fmt.format(s['std']).lstrip('+')}")
             lines.append(f"| {name} | {label} | " + " | ".join(cells)
                          + f" | {row['unstable']} |")
     return "\n".join(lines)
