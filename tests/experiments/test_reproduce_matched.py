@@ -50,7 +50,7 @@ def test_matched_controller_holds_each_trials_frequency():
     for i, target in enumerate(hz):
         expect = phi_to_hz(hz_to_phi(target, 60.0), 60.0)
         np.testing.assert_allclose(f[i, : int(run.end_tick[i])], expect, rtol=1e-12)
-    with pytest.raises(ValueError, match="per-trial"):
+    with pytest.raises(ValueError, match="2 per-simulation frequencies for 3 simulations"):
         run_course(CourseConfig(controller=spec, trials=3), weights, TINY, progress=False)
     with pytest.raises(ValueError, match="fixed frequency"):
         ControllerSpec(adaptive=True, trial_frequencies_hz=hz)
