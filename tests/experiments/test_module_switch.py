@@ -10,7 +10,10 @@ from locoadapt.experiments import module_switch as ms
 
 
 def test_a_switch_gates_only_the_switched_signal_and_steering_keeps_working():
-    cfg = ms.ModuleSwitchConfig(trials=6, seconds=12.0, switch_s=5.0)
+    """The study as ``locoadapt study modules`` runs it (10 trials of 14 s, switched at 6 s;
+    the README also reports other switch times, where removing climbing at 3 s, mid-climb,
+    does disturb steering)."""
+    cfg = ms.ModuleSwitchConfig()
     result = ms.run(cfg)
     runs = result["runs"]
     t = runs["both on"]["time_s"]
