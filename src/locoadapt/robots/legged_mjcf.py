@@ -20,6 +20,7 @@ rangefinder ``front_range`` at the body's front.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from locoadapt.robots.spec import ServoSpec
 
@@ -140,6 +141,31 @@ def sensor_xml(legs: tuple[str, ...], front_range: bool = True) -> str:
 
 JOINT_TYPES: tuple[str, ...] = ("tc", "cf", "ft")
 """The joint types of every leg, from the body out (the actuators' order within a leg)."""
+
+
+_DESIGN_CONSTANTS = ("body_length_m", "body_width_m", "body_box_half_height_m",
+                     "body_mass_kg", "tc_servo_mass_kg", "standing_height_m",
+                     "range_sensor_z_m", "range_sensor_tan_down", "coxa_length_m",
+                     "femur_length_m", "tibia_length_m", "coxa_mass_kg", "femur_mass_kg",
+                     "tibia_mass_kg", "foot_radius_m", "foot_friction")
+"""The :class:`LeggedDesign` fields a robot's constants module holds under the same name."""
+
+
+def design_from_constants(c: Any, model_name: str, header: str, servo: ServoSpec
+                          ) -> LeggedDesign:
+    """A robot's design from its constants module ``c`` (``LEGS``, ``LEG_SIDE``,
+    ``tc_mount_x_m`` by leg position, ``tc_mount_y_m``, ``joint_range_rad(leg, joint)``,
+    ``JOINT_RANGE_RAD``, ``physics_timestep_s`` and every name of
+    :data:`_DESIGN_CONSTANTS`): one leg mount per leg, mirrored by side."""
+    legs = tuple(
+        LegMount(name=leg, mount_x_m=c.tc_mount_x_m[leg[1]],
+                 mount_y_m=side * c.tc_mount_y_m, side=side,
+                 tc_range_rad=c.joint_range_rad(leg, "tc"))
+        for leg, side in zip(c.LEGS, c.LEG_SIDE.tolist(), strict=True))
+    return LeggedDesign(model_name=model_name, header=header, legs=legs,
+                        physics_timestep_s=c.physics_timestep_s, servo=servo,
+                        joint_range_rad=c.JOINT_RANGE_RAD,
+                        **{k: getattr(c, k) for k in _DESIGN_CONSTANTS})
 
 
 def legged_xml(d: LeggedDesign) -> str:
