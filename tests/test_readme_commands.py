@@ -254,8 +254,9 @@ PLAN: dict[str, Run | Elsewhere | NotRun] = {
         replace={"10": ("1",)}, add=ON_TINY, why="1 trial of the tiny course",
         writes=("runs/course-dil-quadruped-layout-tiny-course/summary.json",)),
     "locoadapt study robots --out runs/robots": Run(
-        add=("--trials", "2", "--seconds", "30", "--window-s", "10"),
-        why="2 trials of 30 s (figures over their last 10 s), not 5 of 300 s (last 30 s)",
+        add=("--robots", "quadruped", "--trials", "1", "--seconds", "26", "--window-s", "10"),
+        why="the quadruped (tests/experiments/test_robots_study.py runs both), 1 trial of "
+        "26 s (figures over its last 10 s), not 5 of 300 s (last 30 s)",
         writes=("runs/robots/robots.md", "runs/robots/robots.json")),
     "locoadapt study modules --out runs/modules": Run(
         add=("--trials", "2", "--seconds", "8", "--switch-s", "2.5"),

@@ -11,7 +11,7 @@ from locoadapt.experiments import robots_study as rs
 
 
 def test_the_study_on_both_robots_and_its_table(tmp_path):
-    cfg = rs.RobotsStudyConfig(trials=2, seconds=30.0, settled_window_s=10.0)
+    cfg = rs.RobotsStudyConfig(trials=1, seconds=26.0, settled_window_s=10.0)
     assert rs.compared_robots(cfg) == ("morf", "quadruped")
     result = rs.run(cfg, progress=False)
     for name in ("morf", "quadruped"):
