@@ -53,6 +53,9 @@ class Case:
         return self.no_gl or self.id in ENTRY_CASES
 
 
+QUAD_WALK = ROOT / "src" / "locoadapt" / "robots" / "quadruped" / "weights" / "walk.json"
+"""The quadruped's shipped walk: weights of another robot than the default."""
+
 ENTRY_CASES = frozenset({"unknown-command", "course-out-is-file", "weights-nan"})
 """Besides the ``no_gl`` cases, these run as real interpreter starts: argparse's exit (0),
 an output-path check (1) and a weights-file check (8) through ``python -m``."""
@@ -369,6 +372,21 @@ def _cases() -> list[Case]:
           f"{i}/layout.json", "--course"),
         C(1, "study-fixed-from-not-reproduce", f"study course --fixed-from {i}/adir --out "
           f"{i}/adir/f", "data.json"),
+        # issue 19: robots and the module studies
+        C(0, "robot-unknown", "learn walk --robot hexbot", "--robot"),
+        C(0, "sweep-robot-unknown", "sweep --robot hexbot", "--robot"),
+        C(8, "weights-of-another-robot", f"evaluate walk --weights {QUAD_WALK}",
+          "pass --robot quadruped"),
+        C(9, "run-quadruped-on-the-servo-model", "run --backend servo-model --robot quadruped",
+          "--robot quadruped"),
+        C(9, "study-robots-unknown", f"study robots --robots hexbot --out {i}/adir/r",
+          "hexbot"),
+        C(9, "study-robots-too-short", f"study robots --seconds 10 --out {i}/adir/r",
+          "--seconds"),
+        C(9, "study-modules-one-trial", f"study modules --trials 1 --out {i}/adir/m",
+          "--trials"),
+        C(9, "study-modules-switch-late", f"study modules --switch-s 20 --out {i}/adir/m",
+          "--switch-s"),
     ]
     return cases
 
