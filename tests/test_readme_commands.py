@@ -31,6 +31,7 @@ printed with ``-s`` (about 3 minutes of CPU in all, alone on an idle machine).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import functools
 import json
@@ -531,8 +532,62 @@ def _check_learning(tmp_path: Path) -> None:
     assert not (runs / "fw-weights" / "cmaes-fixed").exists()     # no climb study of it
 
 
+def _run_part(part: str, tmp_path: Path, capsys, times: list) -> None:
+    """Every :class:`Run` plan of ``part``, in the texts' order; ``times`` gets each one's
+    wall-clock time."""
+    for source, cmd in all_documented():
+        plan = PLAN[cmd]
+        if not isinstance(plan, Run) or _part(cmd) != part:
+            continue
+        t0 = time.perf_counter()
+        if cmd in SETUP:
+            assert main(list(SETUP[cmd])) == 0, (cmd, "setup")
+        tokens = _substituted(cmd, plan)
+        with pytest.MonkeyPatch.context() as patch:
+            if cmd in ON_TINY_COURSE:
+                patch.setattr("locoadapt.tasks.course.default_course",
+                              functools.partial(_the_given, tiny_course()))
+            _run_one(source, cmd, tokens, tmp_path, capsys)
+        _check_writes(tmp_path, cmd, plan)
+        times.append((time.perf_counter() - t0, cmd))
+
+
 CHECKS = {"sweeps": _check_sweep, "reproduce": _check_reproduce, "learning": _check_learning}
 """What the texts say of a part's outputs, checked after it ran."""
+
+HARNESS_TIMESTEP_S = 1 / 480
+"""The physics timestep every robot defaults to while a part runs, except the parts of
+:data:`AT_THE_ROBOTS_TIMESTEP`: this test checks that the texts' commands run and write what
+the texts say, not the physics (whose figures have tests of their own:
+tests/test_physics_timestep.py, tests/experiments/test_convergence.py), and at half the
+robot's 1/960 s the simulation costs half (the CPU time of the five parts, measured
+in one session on this 2-core machine with ``pytest -n 2``: 158.5 s at 1/960 s, 137.4 s
+at 1/480 s; plotting, reports and start-up are the rest). Every
+command sees the one default (the robot's spec itself is changed for the part, so folder
+names, manifests and reports agree with the physics that ran); a command that names its
+timestep (``--physics-timestep 1/1920``) runs at that one."""
+
+AT_THE_ROBOTS_TIMESTEP = ("sweeps",)
+"""Parts run at the robots' own timestep: the sweeps part checks numbers the text quotes
+(measured at 1/960 s), and its worker processes start from a fresh interpreter, which
+would not see the changed default."""
+
+
+@contextlib.contextmanager
+def robots_at_timestep(timestep_s: float):
+    """Every registered robot's default physics timestep is ``timestep_s`` inside the block
+    (its frozen spec changed in place and restored)."""
+    from locoadapt.robots import get_robot, robot_names
+
+    specs = [get_robot(name) for name in robot_names()]
+    saved = [spec.physics_timestep_s for spec in specs]
+    for spec in specs:
+        object.__setattr__(spec, "physics_timestep_s", timestep_s)
+    try:
+        yield
+    finally:
+        for spec, value in zip(specs, saved, strict=True):
+            object.__setattr__(spec, "physics_timestep_s", value)
 
 
 @pytest.mark.skipif(not rendering_available(), reason="the tour's video needs EGL or OSMesa")
@@ -550,21 +605,10 @@ def test_the_texts_run(part, tmp_path, monkeypatch, capsys):
     (tmp_path / "runs").mkdir()     # made by the tour's first commands, in another part
     shipped = _package_weights()
     times = []
-    for source, cmd in all_documented():
-        plan = PLAN[cmd]
-        if not isinstance(plan, Run) or _part(cmd) != part:
-            continue
-        t0 = time.perf_counter()
-        if cmd in SETUP:
-            assert main(list(SETUP[cmd])) == 0, (cmd, "setup")
-        tokens = _substituted(cmd, plan)
-        with pytest.MonkeyPatch.context() as patch:
-            if cmd in ON_TINY_COURSE:
-                patch.setattr("locoadapt.tasks.course.default_course",
-                              functools.partial(_the_given, tiny_course()))
-            _run_one(source, cmd, tokens, tmp_path, capsys)
-        _check_writes(tmp_path, cmd, plan)
-        times.append((time.perf_counter() - t0, cmd))
+    physics = (contextlib.nullcontext() if part in AT_THE_ROBOTS_TIMESTEP
+               else robots_at_timestep(HARNESS_TIMESTEP_S))
+    with physics:
+        _run_part(part, tmp_path, capsys, times)
     assert times, f"part {part} ran no command"
     with capsys.disabled():
         for dt, cmd in times:
