@@ -942,7 +942,7 @@ def _weights(spec: str | None, option: str = "--weights", modules: tuple = (), r
 
         check_name_lengths(spec, option)
     with _reading(option):
-        ws = load_shipped(robot) if spec is None else load_weights(spec, robot)
+        ws = load_shipped(robot, modules) if spec is None else load_weights(spec, robot)
     missing = [m.name for m in modules if m.name not in ws.modules]
     if missing:
         have = ", ".join(sorted(ws.modules)) or "none"
@@ -1251,10 +1251,9 @@ def _course(args: argparse.Namespace) -> int:
     _check_sim_budget(f"--trials {args.trials}", args.trials, layout.max_time_s,
                       budget.RECORD_COURSE_BYTES_PER_TICK, args.threads,
                       hint=f"the layout's max_time_s is {layout.max_time_s:g} s")
-    from locoadapt.tasks import get_task
 
     robot = _robot(args)
-    weights = _weights(args.weights, modules=get_task("course", robot).uses_modules, robot=robot)
+    weights = _weights(args.weights, modules=layout.course_modules(), robot=robot)
     controller = COURSE_CONTROLLERS[args.controller](args.frequency)
     if args.beta_rule != "fixed":
         controller = dataclasses.replace(controller, beta_rule=args.beta_rule)

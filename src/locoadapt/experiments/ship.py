@@ -18,7 +18,7 @@ from locoadapt.errors import UserError
 from locoadapt.learn.weights import load_weights, merge_learned
 from locoadapt.robots import DEFAULT_ROBOT, resolve_robot
 from locoadapt.robots.spec import RobotSpec
-from locoadapt.tasks import learning_order
+from locoadapt.tasks import FRAMEWORK, learning_order
 
 
 def ship(run_root: Path, dest: Path | None = None,
@@ -50,6 +50,54 @@ def ship(run_root: Path, dest: Path | None = None,
     return combined.save(dest / "combined.json")
 
 
+MODULES_FILE = "modules.json"
+"""The shipped weights of the authors' framework's modules (obstacle, tilt, low), next to
+``combined.json``, whose paper modules they leave untouched."""
+
+
+def ship_modules(run_root: Path, dest: Path | None = None,
+                 robot: RobotSpec | str | None = None) -> Path:
+    """Copy the learned weights, configs and progress logs of ``run_root/TASK`` for every
+    task of the framework's suite (``learning_order(suite=FRAMEWORK)``: obstacle, tilt,
+    low; learned on the shipped base by ``make modules``) into ``robot``'s shipped weights
+    folder and merge :data:`MODULES_FILE` (the shipped base and those modules alone);
+    returns its path."""
+    from locoadapt.learn.weights import load_shipped
+
+    robot = resolve_robot(robot)
+    if dest is None and robot.weights_dir is None:
+        raise UserError(f"robot {robot.name!r} has no folder for shipped weights "
+                        "(RobotSpec.weights_dir)")
+    dest = dest or robot.weights_dir
+    dest.mkdir(parents=True, exist_ok=True)
+    order = learning_order(robot, suite=FRAMEWORK)
+    for task in order:
+        src = run_root / task.name
+        for name, target in (("weights.json", f"{task.name}.json"),
+                             ("config.json", f"{task.name}_config.json"),
+                             ("progress.csv", f"{task.name}_progress.csv")):
+            shutil.copyfile(src / name, dest / target)
+    shipped = load_shipped(robot)
+    learned = [load_weights(dest / f"{t.name}.json", robot) for t in order]
+    for ws in learned:
+        if not (ws.base == shipped.base).all():
+            raise UserError(f"{ws.meta.get('task')}: learned on another base than the shipped "
+                            "combined.json (learn the framework's modules with --base "
+                            "the shipped weights: make modules)")
+    merged = merge_learned(shipped, [(t.learns, ws) for t, ws in
+                                     zip(order, learned, strict=True)])
+    merged.modules = {t.learns.name: merged.modules[t.learns.name] for t in order}
+    flag = "" if robot.name == DEFAULT_ROBOT else f" ROBOT={robot.name}"
+    merged.meta = {**merged.meta, "task": "modules",
+                   "created_by": f"make modules{flag} (locoadapt learn "
+                                 f"{'/'.join(t.name for t in order)} on the shipped base)"}
+    return merged.save(dest / MODULES_FILE)
+
+
 if __name__ == "__main__":
-    print(ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/weights"),
-               robot=sys.argv[2] if len(sys.argv) > 2 else None))
+    if len(sys.argv) > 1 and sys.argv[1] == "--modules":
+        print(ship_modules(Path(sys.argv[2] if len(sys.argv) > 2 else "runs/modules"),
+                           robot=sys.argv[3] if len(sys.argv) > 3 else None))
+    else:
+        print(ship(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/weights"),
+                   robot=sys.argv[2] if len(sys.argv) > 2 else None))

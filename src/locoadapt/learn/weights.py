@@ -213,8 +213,21 @@ def shipped_weights_dir(robot: RobotSpec | str | None = None) -> Path:
     return spec.weights_dir
 
 
-def load_shipped(robot: RobotSpec | str | None = None) -> WeightSet:
+def load_shipped(robot: RobotSpec | str | None = None,
+                 modules: Sequence[SubBehaviour] = ()) -> WeightSet:
     """The shipped weights of ``robot`` (None: the default robot): base and modules merged
-    (``combined.json`` of :func:`shipped_weights_dir`)."""
+    (``combined.json`` of :func:`shipped_weights_dir`); where one of ``modules`` is not in
+    it, the framework's modules are merged in from ``modules.json`` next to it (if shipped:
+    ``make modules``), whose base must be the same."""
     spec = resolve_robot(robot)
-    return load_weights(shipped_weights_dir(spec) / "combined.json", spec)
+    folder = shipped_weights_dir(spec)
+    ws = load_weights(folder / "combined.json", spec)
+    extra = folder / "modules.json"
+    if any(m.name not in ws.modules for m in modules) and extra.is_file():
+        more = load_weights(extra, spec)
+        if not np.array_equal(more.base, ws.base):
+            raise UserError(f"weights file {extra}: its base is not that of combined.json "
+                            "(relearn the framework's modules: make modules)")
+        ws = WeightSet(ws.base, {**ws.modules, **{k: v for k, v in more.modules.items()
+                                                  if k not in ws.modules}}, ws.meta, ws.robot)
+    return ws

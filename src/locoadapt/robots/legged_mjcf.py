@@ -68,6 +68,8 @@ class LeggedDesign:
         front_range: whether the robot carries the front range sensor (rangefinder
             ``front_range``); without it the simulation reports no obstacle, and a module
             that needs it (climbing) is refused.
+        top_range_tan_up: None, or the rangefinder ``top_range`` on the top of the body's
+            nose, its ray tilted up by this tan (the low module's sensor).
     """
 
     model_name: str
@@ -93,6 +95,7 @@ class LeggedDesign:
     foot_radius_m: float
     foot_friction: float
     front_range: bool = True
+    top_range_tan_up: float | None = None
 
 
 def _f(*values: float) -> str:
@@ -128,7 +131,7 @@ def actuator_xml(name: str) -> str:
     return f'    <position name="{name}" joint="{name}" class="servo"/>'
 
 
-def sensor_xml(legs: tuple[str, ...], front_range: bool = True) -> str:
+def sensor_xml(legs: tuple[str, ...], front_range: bool = True, top_range: bool = False) -> str:
     lines = ['    <gyro name="imu_gyro" site="imu"/>',
              '    <accelerometer name="imu_acc" site="imu"/>']
     lines += [f'    <touch name="{leg}_touch" site="{leg}_foot"/>' for leg in legs]
@@ -136,6 +139,8 @@ def sensor_xml(legs: tuple[str, ...], front_range: bool = True) -> str:
               for leg in legs]
     if front_range:
         lines += ['    <rangefinder name="front_range" site="front_range"/>']
+    if top_range:
+        lines += ['    <rangefinder name="top_range" site="top_range"/>']
     return "\n".join(lines)
 
 
@@ -165,6 +170,7 @@ def design_from_constants(c: Any, model_name: str, header: str, servo: ServoSpec
     return LeggedDesign(model_name=model_name, header=header, legs=legs,
                         physics_timestep_s=c.physics_timestep_s, servo=servo,
                         joint_range_rad=c.JOINT_RANGE_RAD,
+                        top_range_tan_up=getattr(c, "top_range_tan_up", None),
                         **{k: getattr(c, k) for k in _DESIGN_CONSTANTS})
 
 
@@ -177,6 +183,9 @@ def legged_xml(d: LeggedDesign) -> str:
     legs = "".join(leg_xml(d, leg) for leg in d.legs)
     actuators = "\n".join(actuator_xml(f"{leg.name}_{j}") for leg in d.legs for j in JOINT_TYPES)
     front = d.body_length_m / 2
+    top = ("" if d.top_range_tan_up is None else
+           f'\n      <site name="top_range" pos="{_f(front, 0, hb[2])}"\n'
+           f'            zaxis="{_f(1.0, 0.0, d.top_range_tan_up)}" size="0.006" rgba="0 0 1 1"/>')
     return f"""<!-- {d.header} -->
 <mujoco model="{d.model_name}">
   <compiler angle="radian" autolimits="true"/>
@@ -226,7 +235,7 @@ def legged_xml(d: LeggedDesign) -> str:
             conaffinity="0" group="3"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
       <site name="front_range" pos="{_f(front, 0, d.range_sensor_z_m)}"
-            zaxis="{_f(1.0, 0.0, -d.range_sensor_tan_down)}" size="0.006" rgba="1 0 0 1"/>
+            zaxis="{_f(1.0, 0.0, -d.range_sensor_tan_down)}" size="0.006" rgba="1 0 0 1"/>{top}
 {legs}
     </body>
   </worldbody>
@@ -236,7 +245,7 @@ def legged_xml(d: LeggedDesign) -> str:
   </actuator>
 
   <sensor>
-{sensor_xml(tuple(leg.name for leg in d.legs), d.front_range)}
+{sensor_xml(tuple(leg.name for leg in d.legs), d.front_range, d.top_range_tan_up is not None)}
   </sensor>
 </mujoco>
 """

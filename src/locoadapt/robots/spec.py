@@ -131,8 +131,9 @@ class ServoSpec:
 class SensorNames:
     """Names of the MJCF elements the simulation reads (per-leg names from the legs).
 
-    ``gyro`` and ``front_range`` are the sensors a robot may lack (None): the simulation
-    then reports NaN angular velocity, or no range reading (-1, no obstacle), and a module
+    ``gyro``, ``front_range`` and ``top_range`` are the sensors a robot may lack (None):
+    the simulation then reports NaN angular velocity, or no range reading (-1, no
+    obstacle; None for ``top_range``), and a module
     that needs the sensor (:attr:`~locoadapt.tasks.modules.SubBehaviour.sensors`) is
     refused. The foot touch and velocity sensors are required (contact, slippage)."""
 
@@ -140,10 +141,12 @@ class SensorNames:
     base_body: str = "base"
     gyro: str | None = "imu_gyro"
     front_range: str | None = "front_range"
+    top_range: str | None = None
+    """The forward-up rangefinder over the body's nose (the low module's cue), optional."""
     touch_suffix: str = "_touch"
     foot_velocity_suffix: str = "_foot_vel"
 
-    OPTIONAL = ("gyro", "front_range")
+    OPTIONAL = ("gyro", "front_range", "top_range")
     """The sensors a robot may lack, by field name."""
 
 

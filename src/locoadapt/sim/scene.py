@@ -22,26 +22,66 @@ HOLD_EQUALITY = "hold"
 @dataclass(frozen=True)
 class Box:
     """A static box in the world. ``pos`` is the centre (m), ``half_size`` the half extents
-    (m), ``yaw_rad`` a rotation about the vertical axis."""
+    (m), ``yaw_rad`` a rotation about the vertical axis, ``pitch_rad`` then a rotation about
+    the box's own y axis (> 0 tips its +x end down: a ramp, :func:`ramp_box`)."""
 
     name: str
     pos: tuple[float, float, float]
     half_size: tuple[float, float, float]
     yaw_rad: float = 0.0
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
+    pitch_rad: float = 0.0
+
+    def quat(self) -> list[float]:
+        """MuJoCo quaternion (w, x, y, z): the yaw, then the pitch about the box's y axis."""
+        cy, sy = math.cos(self.yaw_rad / 2), math.sin(self.yaw_rad / 2)
+        if self.pitch_rad == 0:
+            return [cy, 0, 0, sy]
+        cp, sp = math.cos(self.pitch_rad / 2), math.sin(self.pitch_rad / 2)
+        return [cy * cp, -sy * sp, cy * sp, sy * cp]
+
+
+RAMP_THICKNESS_M = 0.05
+"""Thickness of a :func:`ramp_box` (m): its lower edge sinks into the floor."""
+
+
+def ramp_box(name: str, start_x_m: float, length_m: float, rise_m: float, width_m: float,
+             rgba: tuple[float, float, float, float] = (0.5, 0.55, 0.5, 1.0)) -> Box:
+    """A ramp along +x as a pitched box: its top surface runs from height
+    0 at ``start_x_m`` to ``rise_m`` at ``start_x_m + length_m`` (``rise_m`` < 0: a
+    ramp down from ``-rise_m`` to the floor), ``width_m`` wide, centred on y = 0."""
+    slope = math.atan2(rise_m, length_m)
+    pitch = -slope                                      # +x end up: a negative pitch
+    half = RAMP_THICKNESS_M / 2
+    top_mid = (start_x_m + length_m / 2, abs(rise_m) / 2)
+    # the box's centre lies half a thickness below the middle of its top face
+    normal = (math.sin(pitch), math.cos(pitch))
+    centre = (top_mid[0] - half * normal[0], top_mid[1] - half * normal[1])
+    return Box(name, (centre[0], 0.0, centre[1]),
+               (math.hypot(length_m, rise_m) / 2, width_m / 2, half), rgba=rgba,
+               pitch_rad=pitch)
 
 
 def ground_height(boxes: Sequence[Box], xy: np.ndarray) -> np.ndarray:
     """Height (m) of the ground under points ``xy`` (..., 2): the top of the highest box
-    whose footprint contains the point, else the floor (0)."""
+    whose footprint contains the point (a pitched box's sloping top face), else the floor
+    (0)."""
     xy = np.asarray(xy, dtype=float)
     out = np.zeros(xy.shape[:-1])
     for box in boxes:
         c, s = math.cos(box.yaw_rad), math.sin(box.yaw_rad)
         d = xy - np.asarray(box.pos[:2])
         u, v = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
-        inside = (np.abs(u) <= box.half_size[0]) & (np.abs(v) <= box.half_size[1])
-        out = np.where(inside, np.maximum(out, box.pos[2] + box.half_size[2]), out)
+        if box.pitch_rad == 0:
+            inside = (np.abs(u) <= box.half_size[0]) & (np.abs(v) <= box.half_size[1])
+            out = np.where(inside, np.maximum(out, box.pos[2] + box.half_size[2]), out)
+            continue
+        cp, sp = math.cos(box.pitch_rad), math.sin(box.pitch_rad)
+        hz = box.half_size[2]
+        a = (u - hz * sp) / cp                      # along the top face from its middle
+        top = box.pos[2] - a * sp + hz * cp
+        inside = (np.abs(a) <= box.half_size[0]) & (np.abs(v) <= box.half_size[1])
+        out = np.where(inside, np.maximum(out, top), out)
     return out
 
 
@@ -79,11 +119,9 @@ def build_model(
         material="grid", friction=[1.0, 0.02, 0.001],
     )
     for box in boxes:
-        half = box.yaw_rad / 2
         world.add_geom(
             name=box.name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(box.pos),
-            size=list(box.half_size), quat=[math.cos(half), 0, 0,
-                                            math.sin(half)],
+            size=list(box.half_size), quat=box.quat(),
             contype=2, conaffinity=1, rgba=list(box.rgba), friction=[1.0, 0.02, 0.001],
         )
     for name, pos in markers:

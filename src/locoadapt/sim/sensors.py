@@ -40,6 +40,8 @@ class Observation:
         motor_current_a: (n, J) the servo motors' winding current (A), or None -- the
             simulated motor's own (per-servo variation and motor performance included).
         motor_back_emf_v: (n, J) the motors' back-EMF (V), or None (as the current).
+        top_range_m: (n,) the forward-up rangefinder over the nose (m; -1: nothing in
+            range), or None where the robot has no such sensor (the low module's cue).
     """
 
     time_s: np.ndarray
@@ -60,6 +62,7 @@ class Observation:
     foot_speed_horizontal: np.ndarray | None = None
     motor_current_a: np.ndarray | None = None
     motor_back_emf_v: np.ndarray | None = None
+    top_range_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         # C order whatever the source's layout (MuJoCo's batch arrays sliced by column

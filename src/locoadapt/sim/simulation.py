@@ -140,6 +140,7 @@ class BatchSimulation:
                        sens(robot.foot_velocity_sensor(leg)).stop) for leg in robot.legs]
         )
         self._s_range = None if names.front_range is None else sens(names.front_range).start
+        self._s_top = None if names.top_range is None else sens(names.top_range).start
         self._hold = model.equality(HOLD_EQUALITY).id if _has_equality(model) else None
         # --- live arrays -------------------------------------------------------------
         self.qpos = self.batch.bind("qpos")
@@ -354,6 +355,7 @@ class BatchSimulation:
             foot_speed_horizontal=np.linalg.norm(foot_vel[..., :2], axis=2),
             motor_current_a=current,
             motor_back_emf_v=back_emf,
+            top_range_m=None if self._s_top is None else sd[:, self._s_top].copy(),
         )
 
     def _motor_readouts(self, torque: np.ndarray, jvel: np.ndarray, damping: np.ndarray

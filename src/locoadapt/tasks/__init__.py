@@ -15,7 +15,10 @@ from locoadapt.robots.spec import RobotSpec
 from locoadapt.tasks.base import Episode, Task, total_reward
 from locoadapt.tasks.climb import CLIMB, make_climb_task
 from locoadapt.tasks.course import CourseTask, make_course_task
+from locoadapt.tasks.low import LOW, make_low_task
 from locoadapt.tasks.modules import (
+    FRAMEWORK,
+    PAPER,
     ModuleTrace,
     PathwaySet,
     SubBehaviour,
@@ -24,13 +27,18 @@ from locoadapt.tasks.modules import (
     register_module,
     registered,
     registered_modules,
+    suite_modules,
 )
+from locoadapt.tasks.obstacle import OBSTACLE, make_obstacle_task
 from locoadapt.tasks.steer import STEER, make_steer_task
+from locoadapt.tasks.tilt import TILT, make_tilt_task
 from locoadapt.tasks.walk import make_walk_task
 
-# the built-in modules, in the order of the network's module weights (W_b1, W_b2); modules
-# defined elsewhere register themselves after these
-for _module in (STEER, CLIMB):
+# the built-in modules, in the order of the network's module weights (W_b1, W_b2: the
+# paper's; then the authors' framework's); modules defined elsewhere register themselves
+# after these. A module adds zero terms to eq. 6 where its signal or weights are zero, and
+# the network sums in a fixed order, so the paper's numbers do not change with the others.
+for _module in (STEER, CLIMB, OBSTACLE, TILT, LOW):
     register_module(_module)
 
 TaskFactory = Callable[[RobotSpec], Task]
@@ -40,6 +48,9 @@ TASKS: dict[str, TaskFactory] = {
     "steer": make_steer_task,
     "climb": make_climb_task,
     "course": make_course_task,
+    "obstacle": make_obstacle_task,
+    "tilt": make_tilt_task,
+    "low": make_low_task,
 }
 
 
@@ -69,9 +80,12 @@ def learnable_tasks() -> tuple[str, ...]:
     return tuple(name for name in TASKS if get_task(name).learnable)
 
 
-def learning_order(robot: RobotSpec | str | None = None) -> tuple[Task, ...]:
-    """The paper's learning sequence: the task that learns the base pattern, then the task
-    that learns each registered module (in the modules' order) on that frozen base.
+def learning_order(robot: RobotSpec | str | None = None,
+                   suite: str = PAPER) -> tuple[Task, ...]:
+    """A learning sequence: for the paper's suite (``make weights``), the task that learns
+    the base pattern, then the task that learns each of the suite's modules (in the
+    modules' order) on that frozen base; for :data:`FRAMEWORK` (``make modules``), the
+    tasks of the framework's modules alone (they learn on the shipped base).
 
     Raises ValueError unless exactly one task learns the base and one each module.
     """
@@ -79,8 +93,8 @@ def learning_order(robot: RobotSpec | str | None = None) -> tuple[Task, ...]:
     base = [t for t in tasks if t.learns is None]
     if len(base) != 1:
         raise ValueError(f"expected one task learning the base, got {[t.name for t in base]}")
-    order = [base[0]]
-    for module in registered_modules():
+    order = [base[0]] if suite == PAPER else []
+    for module in suite_modules(suite):
         learners = [t for t in tasks if t.learns is module]
         if len(learners) != 1:
             raise ValueError(f"expected one task learning the module {module.name!r}, got "
@@ -89,8 +103,8 @@ def learning_order(robot: RobotSpec | str | None = None) -> tuple[Task, ...]:
     return tuple(order)
 
 
-__all__ = ["CLIMB", "STEER", "TASKS", "CourseTask", "Episode", "PathwaySet", "SubBehaviour",
-           "ModuleTrace", "Task", "get_module", "get_task", "learnable_tasks", "learning_order",
-           "module_names",
+__all__ = ["CLIMB", "FRAMEWORK", "LOW", "OBSTACLE", "PAPER", "STEER", "TASKS", "TILT",
+           "CourseTask", "Episode", "ModuleTrace", "PathwaySet", "SubBehaviour", "Task",
+           "get_module", "get_task", "learnable_tasks", "learning_order", "module_names",
            "register_module", "register_task", "registered", "registered_modules",
-           "total_reward", "unregister_task"]
+           "suite_modules", "total_reward", "unregister_task"]

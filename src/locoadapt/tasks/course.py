@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from locoadapt.errors import UserError
 from locoadapt.io import load_json
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.schema import Reader
@@ -34,7 +35,7 @@ from locoadapt.sim.randomize import DEFAULT_VARIATION
 from locoadapt.sim.scene import HOLD_EQUALITY, Box
 from locoadapt.sim.sensors import Observation, SensorNoise
 from locoadapt.tasks.base import Episode, Task
-from locoadapt.tasks.modules import registered_modules
+from locoadapt.tasks.modules import PAPER, SubBehaviour, get_module, module_names, suite_modules
 from locoadapt.tasks.walk import WALK_WEIGHTS
 
 
@@ -86,6 +87,9 @@ class CourseLayout:
     lookahead_m: float = 0.5
     """The path follower steers toward the point this far ahead on the path (m)."""
     max_time_s: float = 1200.0
+    modules: tuple[str, ...] | None = None
+    """The modules that get signals on this course, by name (None: the paper's suite,
+    steer and climb, :data:`~locoadapt.tasks.modules.PAPER`)."""
 
     def __post_init__(self) -> None:
         # a contract of the code that builds layouts; files are checked by from_json
@@ -160,8 +164,24 @@ class CourseLayout:
         return tuple(self.walls) + tuple(self.steps)
 
     # --- files -------------------------------------------------------------------------
+    def course_modules(self) -> tuple[SubBehaviour, ...]:
+        """The registered modules this course feeds (:attr:`modules`); a
+        :class:`UserError` for a name no module has."""
+        if self.modules is None:
+            return suite_modules(PAPER)
+        try:
+            return tuple(get_module(name) for name in self.modules)
+        except ValueError as err:
+            raise UserError(f"course layout modules: {err}") from None
+
     def to_json(self) -> dict:
         d = asdict(self)
+        if d["modules"] is None:        # the paper's suite: the files written before
+            del d["modules"]
+        for key in ("walls", "steps"):
+            for box in d[key]:
+                if box["pitch_rad"] == 0:
+                    del box["pitch_rad"]
         d["format"] = "locoadapt-course"
         d["version"] = 1
         return d
@@ -211,7 +231,7 @@ MIN_SEGMENT_M = 1e-6
 direction)."""
 _LAYOUT_KEYS = ("format", "version", "waypoints", "sections")
 _LAYOUT_OPTIONAL = ("slow_zones", "walls", "steps", "step_positions_m", "lookahead_m",
-                    "max_time_s")
+                    "max_time_s", "modules")
 
 
 def reserved_names(robot: RobotSpec | None = None) -> frozenset[str]:
@@ -239,7 +259,8 @@ def read_layout(d: dict, source: str = "course layout") -> CourseLayout:
     same with a required ``motor_performance`` in (0, 1]; ``walls``/``steps``: boxes
     {name, pos [x, y, z], half_size [3 numbers > 0][, yaw_rad][, rgba [4 in 0..1]]},
     names unique and not reserved (:func:`reserved_names`); ``step_positions_m``:
-    non-decreasing arc lengths >= 0; ``lookahead_m`` > 0; ``max_time_s`` in (0, 1e6].
+    non-decreasing arc lengths >= 0; ``lookahead_m`` > 0; ``max_time_s`` in (0, 1e6];
+    ``modules``: names of registered modules, each once (absent: the paper's suite).
     """
     r = Reader(source)
     r.obj(d, "", _LAYOUT_KEYS, _LAYOUT_OPTIONAL)
@@ -278,9 +299,24 @@ def read_layout(d: dict, source: str = "course layout") -> CourseLayout:
                          what="m")
     max_time = r.number(d.get("max_time_s", 1200.0), "max_time_s", gt=0, le=MAX_TIME_S,
                         what="s")
+    modules = None
+    if "modules" in d:
+        from locoadapt.tasks.modules import module_names
+
+        items = r.list(d["modules"], "modules", max_length=MAX_ITEMS, what="module names")
+        known = module_names()
+        modules = []
+        for i, item in enumerate(items):
+            name = r.string(item, f"modules[{i}]")
+            if name not in known:
+                r.fail(f"modules[{i}]", f"a registered module name ({', '.join(known)})",
+                       item)
+            modules.append(name)
+        r.unique([(f"modules[{i}]", m) for i, m in enumerate(modules)], "module name")
+        modules = tuple(modules)
     return CourseLayout(waypoints=waypoints, sections=sections, slow_zones=zones,
                         walls=boxes["walls"], steps=boxes["steps"], step_positions_m=positions,
-                        lookahead_m=lookahead, max_time_s=max_time)
+                        lookahead_m=lookahead, max_time_s=max_time, modules=modules)
 
 
 def _intervals(r: Reader, value, key: str, min_length: int, phase: bool = False,
@@ -313,7 +349,7 @@ def _intervals(r: Reader, value, key: str, min_length: int, phase: bool = False,
 
 
 def _box(r: Reader, d, path: str, reserved: frozenset[str]) -> Box:
-    r.obj(d, path, ("name", "pos", "half_size"), ("yaw_rad", "rgba"))
+    r.obj(d, path, ("name", "pos", "half_size"), ("yaw_rad", "rgba", "pitch_rad"))
     name = r.string(d["name"], f"{path}.name", max_length=100)
     if name in reserved:
         r.fail(f"{path}.name", "a name that the scene or the robot does not use (reserved: "
@@ -327,7 +363,9 @@ def _box(r: Reader, d, path: str, reserved: frozenset[str]) -> Box:
         yaw_rad=r.number(d.get("yaw_rad", 0.0), f"{path}.yaw_rad", ge=-100, le=100,
                          what="rad"),
         rgba=r.vector(d.get("rgba", [0.6, 0.6, 0.6, 1.0]), f"{path}.rgba", 4, ge=0, le=1,
-                      what="colour components r, g, b, a"))
+                      what="colour components r, g, b, a"),
+        pitch_rad=r.number(d.get("pitch_rad", 0.0), f"{path}.pitch_rad", gt=-math.pi / 2,
+                           lt=math.pi / 2, what="rad, a ramp's slope"))
 
 
 STEP_TREAD_M = 0.6
@@ -445,8 +483,73 @@ def short_course() -> CourseLayout:
     return default_course(straight_m=SHORT_STRAIGHT_M, settled_m=SHORT_SETTLED_M)
 
 
+def _along(box: Box, origin: tuple[float, float], heading: float, offset_m: float) -> Box:
+    """``box`` (laid out along +x from 0) moved ``offset_m`` along a path that leaves
+    ``origin`` in direction ``heading``."""
+    c, s = math.cos(heading), math.sin(heading)
+    x, y = box.pos[0] + offset_m, box.pos[1]
+    return replace(box, pos=(origin[0] + x * c - y * s, origin[1] + x * s + y * c, box.pos[2]),
+                   yaw_rad=heading)
+
+
+ADVANCED_GAP_M = 0.6
+"""Walking between two obstacles of the advanced course (m)."""
+
+
+def advanced_course(straight_m: float = SHORT_STRAIGHT_M, settled_m: float = SHORT_SETTLED_M,
+                    max_time_s: float = 1500.0) -> CourseLayout:
+    """A course that needs all five modules (issue 19): a ``straight_m`` straight, a
+    90 degree left turn (steer), then on one straight the obstacle task's two low bars
+    (obstacle), its up and down ramps (tilt), the low task's three beams overhead (low)
+    and the paper's three 0.04 m steps (climb), each as in its module's task, 0.6 m apart;
+    every registered module on."""
+    from locoadapt.tasks.low import BAR_X_M as BEAM_X_M
+    from locoadapt.tasks.low import low_bars
+    from locoadapt.tasks.obstacle import BAR_X_M, bar_boxes
+    from locoadapt.tasks.tilt import PLATEAU_M, RAMP_LENGTH_M, ramp_boxes
+
+    path = _Path()
+    s_straight = path.straight(straight_m)
+    s_turn = path.arc(math.pi / 2)
+    origin, heading = path.points[-1], path.heading
+    gap = ADVANCED_GAP_M
+    # each group laid out along +x from 0 as in its task, shifted along the path
+    bars_at = gap - BAR_X_M[0]
+    bars_end = gap + BAR_X_M[-1] - BAR_X_M[0]
+    ramps_at = bars_end + gap
+    ramps_end = ramps_at + 2 * RAMP_LENGTH_M + PLATEAU_M
+    beams_at = ramps_end + gap - BEAM_X_M[0]
+    beams_end = ramps_end + gap + BEAM_X_M[-1] - BEAM_X_M[0]
+    riser = beams_end + gap
+    top_m = 2 * STEP_TREAD_M + FINISH_ON_TOP_M
+    path.straight(riser + top_m)
+    walls = (tuple(_along(b, origin, heading, bars_at) for b in bar_boxes(prefix="adv_bar"))
+             + tuple(_along(b, origin, heading, ramps_at - 0.30)
+                     for b in ramp_boxes(0.30, prefix="adv_ramp"))
+             + tuple(_along(b, origin, heading, beams_at) for b in low_bars(prefix="adv_beam")))
+    steps = tuple(
+        _box_along(f"step{i}", origin, heading, riser + i * STEP_TREAD_M,
+                   top_m - i * STEP_TREAD_M + 0.5, 0.0, STEP_WIDTH_M / 2, 0.04 * (i + 1),
+                   (0.55 - 0.05 * i, 0.5, 0.45, 1.0))
+        for i in range(3))
+    risers = tuple(s_turn + riser + i * STEP_TREAD_M for i in range(3))
+    return CourseLayout(
+        waypoints=tuple(path.points),
+        sections=(Section("straight", 0.0, s_straight - settled_m),
+                  Section(SETTLED_STRAIGHT, s_straight - settled_m, s_straight),
+                  Section("left turn", s_straight, s_turn, STEERING),
+                  Section("obstacle bars", s_turn, s_turn + bars_end + gap / 2),
+                  Section("ramps", s_turn + bars_end + gap / 2, s_turn + ramps_end + gap / 2),
+                  Section("beams", s_turn + ramps_end + gap / 2, s_turn + beams_end + gap / 2),
+                  Section(STEPS, s_turn + beams_end + gap / 2, risers[-1] + STEP_TREAD_M),
+                  Section("finish", risers[-1] + STEP_TREAD_M, 1e9)),
+        slow_zones=(), walls=walls, steps=steps, step_positions_m=risers,
+        max_time_s=max_time_s, modules=module_names())
+
+
 NAMED_COURSES: dict[str, Callable[[], CourseLayout]] = {"paper": default_course,
-                                                        "short": short_course}
+                                                        "short": short_course,
+                                                        "advanced": advanced_course}
 """Courses by name (``study course --course NAME``)."""
 
 
@@ -520,12 +623,13 @@ class CourseTask(Task):
 
 
 def make_course_task(robot: RobotSpec, layout: CourseLayout | None = None) -> CourseTask:
-    """The course as a registry task (scene of ``layout``, every registered module on, the
-    sensor noise and trial-to-trial variation of the course experiment)."""
+    """The course as a registry task (scene of ``layout``, the layout's modules on: the
+    paper's steer and climb unless it names others, the sensor noise and trial-to-trial
+    variation of the course experiment)."""
     layout = layout or default_course()
     return CourseTask(name="course", robot=robot, duration_s=layout.max_time_s,
                       reward_weights=WALK_WEIGHTS, boxes=layout.boxes(),
-                      uses_modules=registered_modules(), learnable=False,
+                      uses_modules=layout.course_modules(), learnable=False,
                       noise=SensorNoise(YAW_NOISE_RAD, JOINT_NOISE_RAD),
                       init_noise_rad=INIT_NOISE_RAD, variation=DEFAULT_VARIATION,
                       layout=layout)

@@ -1,8 +1,9 @@
 """Sub-behaviour modules (paper eq. 6) as registry entries, and their sensory pathways.
 
 A module is a :class:`SubBehaviour`: a name, a sensory pathway that turns the observation
-into one scalar signal per simulation, and which legs that signal feeds (a per-leg gain
-from the robot: +-1 by side for steering, 1 on the front legs for climbing). The
+into one scalar signal per simulation, or one per leg (the obstacle reflex's TC torques),
+and which legs that signal feeds (a per-leg gain from the robot: +-1 by side for steering,
+1 on the front legs for climbing). The
 controller holds one weight set W_bn per registered module, in registration order; a task
 says which modules receive signals (the others get zeros).
 
@@ -26,12 +27,22 @@ from locoadapt.sim.sensors import Observation
 
 
 class Pathway(Protocol):
-    """A module's sensory pathway for ``n_sims`` simulations: one scalar signal each."""
+    """A module's sensory pathway for ``n_sims`` simulations: one scalar signal each, or
+    one per leg."""
 
     def __call__(self, obs: Observation, desired_heading: np.ndarray) -> np.ndarray:
-        """(n_sims,) signal from the controller's (noisy) observation and the heading the
-        robot should walk in (rad)."""
+        """(n_sims,) or (n_sims, L) signal from the controller's (noisy) observation and the
+        heading the robot should walk in (rad)."""
         ...
+
+
+PAPER = "paper"
+"""The paper's module suite (steer, climb): learned by ``make weights``, shipped in
+``combined.json``, run on the paper's course. A module that names no suite joins it."""
+FRAMEWORK = "framework"
+"""The authors' framework's further modules (obstacle, tilt, low; FACTS.md section 8):
+learned by ``make modules`` on the shipped base, shipped in ``modules.json``, run on the
+advanced course (:func:`locoadapt.tasks.course.advanced_course`)."""
 
 
 @dataclass(frozen=True)
@@ -57,13 +68,17 @@ class SubBehaviour:
 
     Attributes:
         name: registry name; also the key of its weights in weights files.
-        pathway: ``pathway(n_sims) -> Pathway``, a fresh (stateful) pathway per episode.
+        pathway: ``pathway(n_sims) -> Pathway`` (``pathway(n_sims, robot)`` where
+            ``robot_pathway``), a fresh (stateful) pathway per episode.
         legs: ``legs(robot) -> (L,)`` gain of the signal on each leg.
         description: one line for docs and ``--help``.
         trace: what the evaluation plots with and without the module (None: nothing).
         sensors: the robot's optional sensors its pathway reads
             (:attr:`~locoadapt.robots.spec.SensorNames.OPTIONAL`); a robot without one
             cannot run the module.
+        suite: :data:`PAPER` or :data:`FRAMEWORK`: which learning sequence learns it,
+            which shipped weights file holds it and which course runs it.
+        robot_pathway: the pathway factory takes the robot too (its legs, its joints).
     """
 
     name: str
@@ -72,6 +87,17 @@ class SubBehaviour:
     description: str = ""
     trace: ModuleTrace | None = None
     sensors: tuple[str, ...] = ()
+    suite: str = PAPER
+    robot_pathway: bool = False
+
+    def make_pathway(self, n_sims: int, robot: RobotSpec) -> Pathway:
+        """A fresh pathway for ``n_sims`` simulations of ``robot``."""
+        return self.pathway(n_sims, robot) if self.robot_pathway else self.pathway(n_sims)
+
+    def __post_init__(self) -> None:
+        if self.suite not in (PAPER, FRAMEWORK):
+            raise ValueError(f"SubBehaviour.suite: expected {PAPER!r} or {FRAMEWORK!r}, "
+                             f"got {self.suite!r}")
 
 
 _REGISTRY: dict[str, SubBehaviour] = {}
@@ -116,6 +142,12 @@ def registered_modules() -> tuple[SubBehaviour, ...]:
     return tuple(_REGISTRY.values())
 
 
+def suite_modules(suite: str = PAPER) -> tuple[SubBehaviour, ...]:
+    """The registered modules of ``suite`` (:data:`PAPER` or :data:`FRAMEWORK`), in
+    registration order."""
+    return tuple(m for m in registered_modules() if m.suite == suite)
+
+
 def module_names() -> tuple[str, ...]:
     return tuple(m.name for m in registered_modules())
 
@@ -141,7 +173,9 @@ class PathwaySet:
     """The sensory pathways of every module of a controller, for ``n_sims`` simulations.
 
     ``modules`` are the controller's modules in weight order; only those in ``active``
-    compute signals, the others stay zero. Calling it returns S, ``(n, len(modules), L)``.
+    compute signals, the others stay zero. Calling it returns S, ``(n, len(modules), L)``:
+    a pathway's ``(n,)`` signal times its module's per-leg gain, or its ``(n, L)`` per-leg
+    signal times the gain leg by leg.
     :meth:`switch` adds or removes a module while the robot runs (the authors' claim that
     modules can be switched on and off at run time): its signal starts from a fresh
     pathway, or drops to zero; the other modules' pathways keep their state.
@@ -157,7 +191,7 @@ class PathwaySet:
         self._n_sims, self._robot = n_sims, robot
         for m in active:
             check_sensors(m, robot)
-        self._active = [(names.index(m.name), m.pathway(n_sims),
+        self._active = [(names.index(m.name), m.make_pathway(n_sims, robot),
                          np.asarray(m.legs(robot), dtype=float)) for m in active]
         self._out = np.zeros((n_sims, len(modules), robot.n_legs))
 
@@ -179,7 +213,7 @@ class PathwaySet:
         if on:
             module = self.modules[index]
             check_sensors(module, self._robot)
-            self._active.append((index, module.pathway(self._n_sims),
+            self._active.append((index, module.make_pathway(self._n_sims, self._robot),
                                  np.asarray(module.legs(self._robot), dtype=float)))
         else:
             self._active = [a for a in self._active if a[0] != index]
@@ -188,5 +222,9 @@ class PathwaySet:
     def __call__(self, obs: Observation, desired_heading: np.ndarray) -> np.ndarray:
         out = self._out
         for index, pathway, gain in self._active:
-            out[:, index] = pathway(obs, desired_heading)[:, None] * gain[None, :]
+            signal = pathway(obs, desired_heading)
+            if signal.ndim == 1:
+                out[:, index] = signal[:, None] * gain[None, :]
+            else:                                   # one signal per leg
+                out[:, index] = signal * gain[None, :]
         return out.copy()

@@ -9,7 +9,7 @@ from pathlib import Path
 from locoadapt.control.dil import DILConfig
 from locoadapt.robots.calibration import Calibration
 from locoadapt.robots.morf import constants as _c
-from locoadapt.robots.spec import RobotSpec, ServoSpec
+from locoadapt.robots.spec import RobotSpec, SensorNames, ServoSpec
 
 MJCF_PATH = Path(__file__).with_name("morf.xml")
 
@@ -100,6 +100,7 @@ MORF = RobotSpec(
     calibrations=CALIBRATIONS,
     link_inertia_kgm2=link_inertia_kgm2(),
     weights_dir=WEIGHTS_DIR,
+    sensors=SensorNames(top_range="top_range"),
     description="MORF hexapod (Thor et al. 2018): 0.42 m, 4.2 kg, 18 XM430 servos, tripod gait",
 )
 """MORF as one object: pass it to tasks, the simulation and the controller factory."""

@@ -66,6 +66,10 @@ range_sensor_z_m = -0.02
 """Height of the front optic distance sensor relative to the body centre."""
 range_sensor_tan_down = 0.364
 """tan of the downward tilt of the distance sensor ray (20 degrees)."""
+top_range_tan_up = 0.577
+"""tan of the upward tilt of the optional ``top_range`` rangefinder on the top of the nose
+(30 degrees): it sees a bar overhead ahead of the body (the low module's cue; the authors'
+framework used a cue from the scene script instead, FACTS.md section 8)."""
 foot_friction = 1.0
 """Rubber-like foot tips on a hard floor."""
 tc_mount_x_m = {"f": 0.157, "m": 0.013, "h": -0.131}

@@ -49,6 +49,8 @@
       <site name="imu" pos="0 0 0" size="0.01"/>
       <site name="front_range" pos="0.2 0 -0.02"
             zaxis="1 0 -0.364" size="0.006" rgba="1 0 0 1"/>
+      <site name="top_range" pos="0.2 0 0.04"
+            zaxis="1 0 0.577" size="0.006" rgba="0 0 1 1"/>
 
     <body name="lf_coxa" pos="0.157 0.063 0" childclass="left">
       <joint name="lf_tc" class="left_tc" range="-0.436332 1.0472"/>
@@ -192,5 +194,6 @@
     <framelinvel name="rm_foot_vel" objtype="site" objname="rm_foot"/>
     <framelinvel name="rh_foot_vel" objtype="site" objname="rh_foot"/>
     <rangefinder name="front_range" site="front_range"/>
+    <rangefinder name="top_range" site="top_range"/>
   </sensor>
 </mujoco>
