@@ -10,7 +10,7 @@ UV_VERSION := 0.13.15
 # `make test-latest`: the newest releases, no lock, in a venv of its own.
 LATEST := .venv-latest
 
-.PHONY: demo test test-latest bench lint lock clean weights reproduce
+.PHONY: demo test test-latest bench lint lock clean weights modules reproduce
 
 # Installed by uv (the lock's own tool, pinned): exactly the lock's versions, in seconds
 # once its cache is warm (pip took about a minute for the same set).
@@ -66,6 +66,18 @@ weights: $(STAMP)
 	$(VENV)/bin/locoadapt learn steer --robot $(ROBOT) --base $(WEIGHTS_RUNS)/walk --out $(WEIGHTS_RUNS)/steer
 	$(VENV)/bin/locoadapt learn climb --robot $(ROBOT) --base $(WEIGHTS_RUNS)/walk --out $(WEIGHTS_RUNS)/climb
 	$(PY) -m locoadapt.experiments.ship $(WEIGHTS_RUNS) $(ROBOT)
+
+# The authors' framework's modules (obstacle, tilt, low; docs/modules.md) on the shipped
+# base, learned after `make weights`, into modules.json next to combined.json (whose paper
+# modules they leave as they are). MORF only: the quadruped has no top_range sensor.
+# Protocol of the shipped modules.json: 1 run x 8 rollouts, seed 0, iterations as below
+# (about 8, 12 and 10 min at nice 19 on a busy 2-core machine).
+MODULES_RUNS := runs/modules
+modules: $(STAMP)
+	$(VENV)/bin/locoadapt learn obstacle --runs 1 --iterations 29 --rollouts 8 --no-eval --out $(MODULES_RUNS)/obstacle
+	$(VENV)/bin/locoadapt learn tilt --runs 1 --iterations 16 --rollouts 8 --no-eval --out $(MODULES_RUNS)/tilt
+	$(VENV)/bin/locoadapt learn low --runs 1 --iterations 9 --rollouts 8 --no-eval --out $(MODULES_RUNS)/low
+	$(PY) -m locoadapt.experiments.ship --modules $(MODULES_RUNS)
 
 reproduce: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/locoadapt reproduce --out runs/reproduce
