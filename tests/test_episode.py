@@ -32,7 +32,8 @@ from locoadapt.tasks import (
     registered_modules,
     unregister_task,
 )
-from locoadapt.tasks.course import CourseLayout, Section, default_course
+from locoadapt.tasks.course import CourseLayout, Section, advanced_course, default_course
+from locoadapt.tasks.modules import PAPER, suite_modules
 from locoadapt.tasks.walk import WALK_WEIGHTS
 
 LOW = ControllerSpec(adaptive=False, frequency_hz=0.30)
@@ -126,7 +127,9 @@ def wobble():
 
 
 def test_a_third_module_learns_and_runs_on_the_course(wobble, tmp_path, weights):
-    assert registered_modules()[-1] is wobble and len(registered_modules()) == 3
+    # the third module of the paper's suite (the framework's obstacle, tilt and low come
+    # before it in the registry; the paper's course runs the paper's suite)
+    assert registered_modules()[-1] is wobble and len(suite_modules(PAPER)) == 3
     cfg = LearnConfig(task="wobble", iterations=1, rollouts=4, runs=1)
     learner = Learner(cfg, tmp_path / "learn", threads=1)
     learner.step()
@@ -143,6 +146,7 @@ def test_a_third_module_learns_and_runs_on_the_course(wobble, tmp_path, weights)
     assert np.all(np.isfinite(with_module.trial_metrics["course"]["tracking_error"]))
     assert not np.array_equal(with_module["body_pos"], without["body_pos"])
     assert get_task("course").uses_modules[-1] is wobble
+    assert advanced_course().course_modules()[-1] is wobble      # every registered one
 
 
 def test_a_third_module_joins_the_learning_order_and_the_shipped_weights(wobble, tmp_path):

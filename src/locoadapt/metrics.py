@@ -58,6 +58,7 @@ WORST: MappingProxyType[str, float] = MappingProxyType(
         "height_error": 1.0,
         "slippage": 1.0,
         "heading_error": math.pi,
+        "tilt": math.pi / 2,            # mean |pitch| (rad) of the tilt task: upright no more
     }
 )
 
