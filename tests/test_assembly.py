@@ -10,7 +10,7 @@ from locoadapt.assembly import assemble
 from locoadapt.control.controller import ControllerConfig
 from locoadapt.learn.weights import load_shipped
 from locoadapt.sim.simulation import BatchSimulation
-from locoadapt.tasks import get_task, registered_modules
+from locoadapt.tasks import PAPER, get_task, registered_modules
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +47,13 @@ def test_disabled_modules_get_zero_weights_and_the_base_alone_has_none(walk):
     off = assemble(walk, 1, ws, ControllerConfig(), enabled=()).controller.network
     alone = assemble(walk, 1, (ws.base, []), ControllerConfig(), modules=())
     assert on.n_modules == off.n_modules == len(registered_modules())
-    assert all(np.any(w != 0) for w in on.module_weights)     # the shipped steer, climb
+    paper = [m.suite == PAPER for m in registered_modules()]
+    # the shipped steer, climb (combined.json); the framework's modules are not in it
+    assert all(np.any(w != 0) == p for w, p in zip(on.module_weights, paper, strict=True))
     assert all(np.all(w == 0) for w in off.module_weights)
     assert alone.modules == () and alone.controller.network.n_modules == 0
-    with pytest.raises(ValueError, match="0 module weights for 2 modules"):
+    n_mod = len(registered_modules())
+    with pytest.raises(ValueError, match=f"0 module weights for {n_mod} modules"):
         assemble(walk, 1, (ws.base, []), ControllerConfig())
     run = assemble(walk, 2, ws, ControllerConfig(), enabled=()).run(
         np.random.default_rng(0), n_ticks=30, channels=("signals",))

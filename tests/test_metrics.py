@@ -297,7 +297,7 @@ def test_worst_values_are_keyed_by_the_reward_term_names():
     assert M.WORST["slippage"] == 1.0
     assert M.WORST["heading_error"] == math.pi
     assert set(M.WORST) == {"distance", "instability", "height_error", "slippage",
-                            "heading_error"}
+                            "heading_error", "tilt"}      # tilt: the tilt task's term
     with pytest.raises(TypeError):
         M.WORST["distance"] = 1.0  # type: ignore[index]
 

@@ -26,9 +26,10 @@ BYTES_PER_SIM = 1_000_000
 """Resident memory of one simulation of a batch (its MjData, with margin)."""
 SECONDS_PER_SIM_TICK = 2.5e-4
 """One control tick (8 physics steps and the controller) of one simulation, one core."""
-RECORD_ALL_BYTES_PER_TICK = 1450
+RECORD_ALL_BYTES_PER_TICK = 1600
 """The episode recorder with every quantity (learning and evaluation rollouts; 1391 measured
-with the motors' current and back-EMF and the horizontal foot speed)."""
+with the motors' current and back-EMF and the horizontal foot speed; 1543 with the five
+registered modules' signals and MORF's top_range reading)."""
 RECORD_COURSE_BYTES_PER_TICK = 300
 """The course's recorded channels per trial and tick."""
 RECORD_VIEW_BYTES_PER_TICK = 64

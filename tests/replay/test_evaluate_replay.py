@@ -19,7 +19,7 @@ from locoadapt.replay.recording import REPLAY_RATE_HZ, load_recording
 from locoadapt.replay.scene import body_poses, scene_model
 from locoadapt.robots.morf import MORF
 from locoadapt.sim.randomize import DEFAULT_VARIATION
-from locoadapt.tasks import get_task, register_task, unregister_task
+from locoadapt.tasks import get_task, module_names, register_task, unregister_task
 
 SHORT_S = 2.0
 """The evaluation of these tests: the steering task cut to 2 s, one rollout."""
@@ -48,12 +48,13 @@ def test_evaluate_writes_a_30_hz_recording_of_every_rollout(evaluated):
     rec = load_recording(out / "recording.npz")
     assert [t.label for t in rec.trials] == ["with #0", "without_steer #0"]
     assert rec.scene == {"kind": "task", "task": TASK} and rec.rate_hz == REPLAY_RATE_HZ
-    assert rec.joint_names == MORF.joint_names and rec.modules == ("steer", "climb")
+    # every module of the controller (those the task does not feed output 0)
+    assert rec.joint_names == MORF.joint_names and rec.modules == module_names()
     for t in rec.trials:
         assert t.status == "completed" and t.source == "simulation"
         assert np.allclose(np.diff(t.time_s), 1 / 30, atol=1e-9)
         assert t.time_s[0] == 0.0 and t.time_s[-1] == pytest.approx(SHORT_S)
-        assert t.channels["module_output"].shape == (t.n_frames, 2)
+        assert t.channels["module_output"].shape == (t.n_frames, len(module_names()))
         assert np.ptp(t.body_pos[:, 0]) > 0.02                # it walked
     t = rec.trials[0]
     k = np.round(t.time_s[1:] * 60).astype(int) - 1        # frame at tick k: sample k - 1

@@ -74,14 +74,12 @@ def write_course_replay(out: Path, runs: Mapping[str, Any], layout: Any) -> list
     """A course output's ``recording.npz`` (every trial) and ``replay.html`` (the first
     recorded trial of each controller; ``replay.html#c=DIL`` shows one controller). Nothing is
     written when the runs recorded no poses."""
-    from locoadapt.tasks import registered_modules
-
     first = next(iter(runs.values()), None)
     poses = getattr(first, "poses", None)
     if poses is None or poses.robot is None:
         return []
     robot = poses.robot
-    rec = course_recording(runs, layout, robot, [m.name for m in registered_modules()])
+    rec = course_recording(runs, layout, robot, [m.name for m in layout.course_modules()])
     if not rec.trials:
         return []
     written = [rec.save(out / RECORDING_FILE)]

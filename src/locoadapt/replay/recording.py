@@ -230,8 +230,17 @@ def tracks_from_episode(label: str, poses: PoseRecorder, res: Any,
 
 def course_recording(runs: Mapping[str, Any], layout: Any, robot: Any,
                      modules: Sequence[str]) -> Recording:
-    """The recording of a course output: every trial of every controller."""
+    """The recording of a course output: every trial of every controller; ``modules``: the
+    course's modules (the ``module_output`` columns kept, of the registered modules')."""
+    from locoadapt.tasks import module_names
+
     tracks = [t for run in runs.values() for t in tracks_from_course(run)]
+    registered = module_names()
+    keep = [registered.index(m) for m in modules]
+    for t in tracks:
+        out = t.channels.get("module_output")
+        if out is not None and out.shape[1] == len(registered):
+            t.channels["module_output"] = np.ascontiguousarray(out[:, keep])
     return Recording(robot=robot.name, joint_names=tuple(robot.joint_names),
                      scene={"kind": "course", "layout": json.loads(json.dumps(layout.to_json()))},
                      trials=tracks,
