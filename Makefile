@@ -71,12 +71,12 @@ weights: $(STAMP)
 # base, learned after `make weights`, into modules.json next to combined.json (whose paper
 # modules they leave as they are). MORF only: the quadruped has no top_range sensor.
 # Protocol of the shipped modules.json: 1 run x 8 rollouts, seed 0, iterations as below
-# (about 8, 12 and 10 min at nice 19 on a busy 2-core machine).
+# (1:02, 1:18 and 1:57 min, 4:38 in all with the ship step, on the idle 2-core machine).
 MODULES_RUNS := runs/modules
 modules: $(STAMP)
 	$(VENV)/bin/locoadapt learn obstacle --runs 1 --iterations 29 --rollouts 8 --no-eval --out $(MODULES_RUNS)/obstacle
 	$(VENV)/bin/locoadapt learn tilt --runs 1 --iterations 16 --rollouts 8 --no-eval --out $(MODULES_RUNS)/tilt
-	$(VENV)/bin/locoadapt learn low --runs 1 --iterations 9 --rollouts 8 --no-eval --out $(MODULES_RUNS)/low
+	$(VENV)/bin/locoadapt learn low --runs 1 --iterations 20 --rollouts 8 --no-eval --out $(MODULES_RUNS)/low
 	$(PY) -m locoadapt.experiments.ship --modules $(MODULES_RUNS)
 
 reproduce: $(STAMP)

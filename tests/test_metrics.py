@@ -297,9 +297,22 @@ def test_worst_values_are_keyed_by_the_reward_term_names():
     assert M.WORST["slippage"] == 1.0
     assert M.WORST["heading_error"] == math.pi
     assert set(M.WORST) == {"distance", "instability", "height_error", "slippage",
-                            "heading_error", "tilt"}      # tilt: the tilt task's term
+                            "heading_error", "tilt", "height_excess"}  # the framework's
+    from locoadapt.tasks import TASKS, get_task
+
+    for name in TASKS:      # every task's terms have a worst value (a diverged rollout's)
+        assert set(get_task(name).reward_weights) <= set(M.WORST), name
     with pytest.raises(TypeError):
         M.WORST["distance"] = 1.0  # type: ignore[index]
+
+
+def test_height_excess_is_one_sided():
+    h = np.array([[0.08, 0.10, 0.12, 0.09], [0.05, 0.06, 0.07, 0.08]])
+    np.testing.assert_allclose(M.height_excess(h, 0.09), [(0.01 + 0.03) / 4, 0.0])
+    np.testing.assert_allclose(M.height_excess(h, np.array([0.0, 0.05])),
+                               [h[0].mean(), (0.01 + 0.02 + 0.03) / 4])
+    with pytest.raises(ValueError, match="max_height_m"):
+        M.height_excess(h, np.zeros(3))
 
 
 def test_shape_errors_name_the_field():

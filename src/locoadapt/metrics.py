@@ -59,6 +59,7 @@ WORST: MappingProxyType[str, float] = MappingProxyType(
         "slippage": 1.0,
         "heading_error": math.pi,
         "tilt": math.pi / 2,            # mean |pitch| (rad) of the tilt task: upright no more
+        "height_excess": 1.0,           # m above the low task's limit: far above any body
     }
 )
 
@@ -233,6 +234,20 @@ def height_error(height: np.ndarray, desired_height_m: np.ndarray | float) -> np
     h = _arr(height, "height", 2)
     desired = _per_sim(desired_height_m, h.shape[0], "desired_height_m")
     return np.abs(np.mean(h, axis=1) - desired)
+
+
+def height_excess(height: np.ndarray, max_height_m: np.ndarray | float) -> np.ndarray:
+    """Mean over time of how far the body is above ``max_height_m`` (m), shape (n,): the
+    one-sided height penalty of the authors' "low" behaviour (a body higher than a limit
+    is penalised, a lower one is not).
+
+    Args:
+        height: body height (clearance), (n, T), m.
+        max_height_m: the highest body height without penalty, scalar or (n,), m.
+    """
+    h = _arr(height, "height", 2)
+    limit = _per_sim(max_height_m, h.shape[0], "max_height_m")
+    return np.mean(np.maximum(h - limit[:, None], 0.0), axis=1)
 
 
 def slippage(

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from locoadapt import metrics
 from locoadapt.control.filters import FilterChain
 from locoadapt.robots.spec import RobotSpec
 from locoadapt.sim.scene import Box
@@ -70,14 +71,24 @@ LOW = SubBehaviour(
     sensors=("top_range",), suite=FRAMEWORK)
 """The low module (the authors' framework); registered after tilt."""
 
-LOW_WEIGHTS = {"distance": 0.5, "instability": -1.0, "height_error": 0.0, "slippage": -0.5}
-"""The climbing task's weights (eq. 9): getting under the bars is distance. The authors'
-height penalty (> 0.16 m) is left out: the bars themselves stop a body that is too high."""
+LOW_WEIGHTS = {"distance": 0.5, "instability": -1.0, "height_error": 0.0, "slippage": -0.5,
+               "height_excess": -20.0}
+"""The climbing task's weights (eq. 9) plus the authors' one-sided height penalty
+(their "low" reward penalises a body higher than 0.16 m, about 1 cm under their walking
+height): here the mean clearance above :data:`CROUCH_HEIGHT_M` (m) at 20 per m, so 1 cm
+too high costs as much as 0.4 m less distance. A first version without it (the
+climbing weights alone) learned to stop in front of the first bar: pushing into a bar
+costs instability (capped at 8), far more than the 0.5 x distance passing it earns
+(docs/modules.md)."""
 
 BAR_BOTTOMS_M = (0.16, 0.15, 0.14)
 """Lower edges of the bars (m), decreasing."""
 BAR_X_M = (0.45, 0.75, 1.05)
 """Centres of the bars ahead of the start (m); the nose starts at 0.2 m."""
+CROUCH_HEIGHT_M = min(BAR_BOTTOMS_M) - 0.04 - 0.01
+"""The highest body-centre clearance without penalty (m): the lowest bar's lower edge less
+MORF's body half height (0.04 m, its ``body_box_half_height_m``) and 1 cm of margin; the
+shipped base walks at about 0.107 m."""
 BAR_DEPTH_M = 0.05
 BAR_TALL_M = 0.2
 """Each bar is a beam this tall (m), as wide as the scene."""
@@ -98,6 +109,12 @@ class LowTask(Task):
     """The low task; success: the number of bars the whole body passed under, and the
     distance walked (m)."""
 
+    def reward_terms(self, w, episode: Episode) -> dict[str, np.ndarray]:
+        terms = super().reward_terms(w, episode)
+        terms["height_excess"] = metrics.height_excess(self.clearance(w["body_pos"]),
+                                                       CROUCH_HEIGHT_M)
+        return terms
+
     def success(self, w, episode: Episode) -> dict[str, np.ndarray]:
         x = w["body_pos"][:, -1, 0]
         passed = sum(((x - REAR_OFFSET_M) > bx + BAR_DEPTH_M / 2).astype(float)
@@ -106,6 +123,10 @@ class LowTask(Task):
 
 
 def make_low_task(robot: RobotSpec) -> Task:
-    """The low task (24 s, three bars overhead, low module on and learned)."""
+    """The low task (24 s, three bars overhead, low module on and learned). The whole
+    body is past the first bar 0.675 m from the start (12 s at the base gait's 0.057 m/s
+    on flat ground), past the third at 1.275 m (22 s). Tried once: 40 s rollouts (same
+    protocol) learned to stop at the first bar (0.512 m walked against 0.526 m without
+    the module), where pushing against a bar for longer costs more instability."""
     return LowTask(name="low", robot=robot, duration_s=24.0, reward_weights=LOW_WEIGHTS,
                    boxes=low_bars(), uses_modules=(LOW,), learns=LOW)
