@@ -131,6 +131,9 @@ LAYOUT_MUTATIONS: dict[str, tuple[tuple, object, str]] = {
     "version-true": (("version",), True, "version"),
     "format-wrong": (("format",), "locoadapt-weights", "format"),
     "top-unknown-key": (("extra",), 1, "extra"),
+    "modules-unknown": (("modules",), ["steer", "fly"], "modules[1]"),
+    "modules-repeated": (("modules",), ["steer", "steer"], "modules[1]"),
+    "modules-not-a-list": (("modules",), "steer", "modules"),
 }
 
 WEIGHT_MUTATIONS: dict[str, tuple[tuple, object, str]] = {

@@ -21,6 +21,24 @@ from locoadapt.robots.spec import RobotSpec
 from locoadapt.tasks import FRAMEWORK, learning_order
 
 
+def _copy_runs(run_root: Path, order, robot: RobotSpec, dest: Path | None) -> Path:
+    """Copy ``run_root/TASK``'s weights, config and progress log of every task of ``order``
+    into ``dest`` (None: ``robot``'s shipped weights folder) as ``TASK.json``,
+    ``TASK_config.json`` and ``TASK_progress.csv``; returns the folder."""
+    if dest is None and robot.weights_dir is None:
+        raise UserError(f"robot {robot.name!r} has no folder for shipped weights "
+                        "(RobotSpec.weights_dir)")
+    dest = dest or robot.weights_dir
+    dest.mkdir(parents=True, exist_ok=True)
+    for task in order:
+        src = run_root / task.name
+        for name, target in (("weights.json", f"{task.name}.json"),
+                             ("config.json", f"{task.name}_config.json"),
+                             ("progress.csv", f"{task.name}_progress.csv")):
+            shutil.copyfile(src / name, dest / target)
+    return dest
+
+
 def ship(run_root: Path, dest: Path | None = None,
          robot: RobotSpec | str | None = None) -> Path:
     """Copy the learned weights, configs and progress logs of ``run_root/TASK`` for every
@@ -28,18 +46,8 @@ def ship(run_root: Path, dest: Path | None = None,
     shipped weights folder (None: the default robot's) and merge ``combined.json`` (the
     base from the first, each module from its task); returns its path."""
     robot = resolve_robot(robot)
-    if dest is None and robot.weights_dir is None:
-        raise UserError(f"robot {robot.name!r} has no folder for shipped weights "
-                        "(RobotSpec.weights_dir)")
-    dest = dest or robot.weights_dir
-    dest.mkdir(parents=True, exist_ok=True)
     order = learning_order(robot)
-    for task in order:
-        src = run_root / task.name
-        for name, target in (("weights.json", f"{task.name}.json"),
-                             ("config.json", f"{task.name}_config.json"),
-                             ("progress.csv", f"{task.name}_progress.csv")):
-            shutil.copyfile(src / name, dest / target)
+    dest = _copy_runs(run_root, order, robot, dest)
     learned = [load_weights(dest / f"{t.name}.json", robot) for t in order]
     combined = merge_learned(learned[0], [(t.learns, ws) for t, ws in
                                           zip(order[1:], learned[1:], strict=True)])
@@ -65,18 +73,8 @@ def ship_modules(run_root: Path, dest: Path | None = None,
     from locoadapt.learn.weights import load_shipped
 
     robot = resolve_robot(robot)
-    if dest is None and robot.weights_dir is None:
-        raise UserError(f"robot {robot.name!r} has no folder for shipped weights "
-                        "(RobotSpec.weights_dir)")
-    dest = dest or robot.weights_dir
-    dest.mkdir(parents=True, exist_ok=True)
     order = learning_order(robot, suite=FRAMEWORK)
-    for task in order:
-        src = run_root / task.name
-        for name, target in (("weights.json", f"{task.name}.json"),
-                             ("config.json", f"{task.name}_config.json"),
-                             ("progress.csv", f"{task.name}_progress.csv")):
-            shutil.copyfile(src / name, dest / target)
+    dest = _copy_runs(run_root, order, robot, dest)
     shipped = load_shipped(robot)
     learned = [load_weights(dest / f"{t.name}.json", robot) for t in order]
     for ws in learned:
