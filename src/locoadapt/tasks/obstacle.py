@@ -40,23 +40,18 @@ FILTER_A = (0.5, 0.5, 0.95)
 class ObstaclePathway:
     """Per-leg S from the TC joints' torques: |tau_TC| / threshold where it exceeds
     :data:`TORQUE_THRESHOLD_NM`, else 0, through the low-pass chain :data:`FILTER_A`.
-
     The TC joint is each leg's first (the joint vector is leg-major, joints from the body
-    out), so the leg count is read from the foot contacts."""
+    out)."""
 
-    def __init__(self, n_sims: int, torque_threshold_nm: float = TORQUE_THRESHOLD_NM,
-                 a_values=FILTER_A):
-        self.n_sims = n_sims
+    def __init__(self, n_sims: int, robot: RobotSpec,
+                 torque_threshold_nm: float = TORQUE_THRESHOLD_NM, a_values=FILTER_A):
+        self.n_legs, self.n_joint_types = robot.n_legs, robot.n_joint_types
         self.torque_threshold_nm = torque_threshold_nm
-        self.a_values = tuple(a_values)
-        self.chain: FilterChain | None = None
+        self.chain = FilterChain(tuple(a_values), (n_sims, robot.n_legs))
 
     def __call__(self, obs: Observation, desired_heading: np.ndarray) -> np.ndarray:
-        n_legs = obs.foot_contact.shape[1]
-        tc = np.abs(np.asarray(obs.joint_torque, dtype=float)
-                    .reshape(obs.joint_torque.shape[0], n_legs, -1)[:, :, 0])
-        if self.chain is None:
-            self.chain = FilterChain(self.a_values, (self.n_sims, n_legs))
+        tq = np.asarray(obs.joint_torque, dtype=float)
+        tc = np.abs(tq.reshape(tq.shape[0], self.n_legs, self.n_joint_types)[:, :, 0])
         x = np.where(tc > self.torque_threshold_nm, tc / self.torque_threshold_nm, 0.0)
         return self.chain(x)
 
@@ -68,7 +63,7 @@ def _tc_torque(w, robot: RobotSpec) -> np.ndarray:
 
 
 OBSTACLE = SubBehaviour(
-    name="obstacle", pathway=ObstaclePathway,
+    name="obstacle", pathway=ObstaclePathway, robot_pathway=True,
     legs=lambda robot: np.ones(robot.n_legs),
     description="leg-lift reflex from each leg's TC joint torque, per leg",
     trace=ModuleTrace(_tc_torque, "max |TC torque| (N m)", "Obstacle: TC joint torque",
